@@ -41,7 +41,7 @@ from mpsmpi.campaign import (DONE, RESULTS_DIR, file_status, find_campaign, load
                              short_names)
 from mpsmpi.output import open_diagnostics
 
-__all__ = ["study_dir", "runs", "load_study", "param_units"]
+__all__ = ["study_dir", "runs", "load_study", "measure_runs", "param_units"]
 
 # CF units of scene parameters, by the last component of their dotted key
 PARAM_UNITS = {
@@ -128,6 +128,75 @@ def _dim_names(keys, reserved):
     return {k: (k if short[k] in reserved else short[k]) for k in keys}
 
 
+RESERVED = {"time", "point", "point_id", "state"} | {f"run_{n}" for n in ("wall_s", "job_wall_s", "steps",
+                                                                          "n_particles", "particle_steps", "ranks")}
+
+
+def _layout(status, recs, reserved):
+    """(dims, shape, where, coords) of a study's per-run arrays.
+
+    Product studies: one dimension per axis (short key names), ``where[id]``
+    the index tuple of each point; explicit studies: dimension ``point`` with
+    the parameters as coordinates along it.
+    """
+    axes = status.get("axes")
+    keys = [k for k, _ in axes] if axes else list(dict.fromkeys(k for r in recs for k in r["params"]))
+    dim_of = _dim_names(keys, reserved)
+    if axes:
+        dims = [dim_of[k] for k, _ in axes]
+        shape = tuple(len(v) for _, v in axes)
+        where = {r["id"]: tuple(list(vals).index(r["params"][k]) for k, vals in axes) for r in recs}
+        coords = {dim_of[k]: (dim_of[k], list(vals), _coord_attrs(k)) for k, vals in axes}
+        return dims, shape, where, coords
+    dims, shape = ["point"], (len(recs),)
+    where = {r["id"]: (i,) for i, r in enumerate(recs)}
+    coords = {"point": ("point", [r["id"] for r in recs])}
+    for k in keys:
+        vals = [r["params"].get(k) for r in recs]
+        numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals if v is not None)
+        vals = [np.nan if v is None else v for v in vals] if numeric else ["" if v is None else str(v)
+                                                                          for v in vals]
+        coords[dim_of[k]] = ("point", vals, _coord_attrs(k))
+    return dims, shape, where, coords
+
+
+def measure_runs(study, measure, variables, quick: bool = False, results=RESULTS_DIR) -> xr.Dataset:
+    """One measurement per done run of a study, as a Dataset over the study's axes.
+
+    ``measure(scene, path) -> dict`` is called for every complete run with its
+    scene (the base scene with the point's overrides); ``variables`` maps each
+    key of that dict to be kept onto its CF attributes (``units``,
+    ``long_name``). A run that cannot be measured (``measure`` raises
+    ValueError, KeyError or IndexError) is NaN, with the reason in the
+    ``reason`` variable; failed and pending points are NaN with their state.
+    """
+    from mpsmpi.scene import load_scene
+
+    status, recs = runs(study, quick, results)
+    dims, shape, where, coords = _layout(status, recs, set(variables) | RESERVED | {"reason"})
+    arrays = {k: np.full(shape, np.nan) for k in variables}
+    reason = np.full(shape, "", dtype=object)
+    state = np.full(shape, "", dtype=object)
+    for r in recs:
+        at = where[r["id"]]
+        state[at] = r["state"]
+        if r["state"] != DONE:
+            reason[at] = r["reason"] or r["state"]
+            continue
+        try:
+            values = measure(load_scene(status["base"], r["overrides"]), r["path"])
+        except (ValueError, KeyError, IndexError) as e:
+            reason[at] = f"not measurable: {e}"
+            continue
+        for k in variables:
+            arrays[k][at] = values.get(k, np.nan)
+    data = {k: (dims, arrays[k], dict(a)) for k, a in variables.items()}
+    data["state"] = (dims, state, {"long_name": "done, failed or pending"})
+    data["reason"] = (dims, reason, {"long_name": "why a point has no measurement"})
+    return xr.Dataset(data, coords=coords, attrs={"study": status["study"], "analysis": status["analysis"],
+                                                  "base": status["base"]})
+
+
 def load_study(study, quick: bool = False, results=RESULTS_DIR, max_samples: int = 2000) -> xr.Dataset:
     """All runs of a study in one Dataset (layout in the module docstring)."""
     status, recs = runs(study, quick, results)
@@ -144,28 +213,8 @@ def load_study(study, quick: bool = False, results=RESULTS_DIR, max_samples: int
                 units[v] = d[v].attrs.get("units", "1")
                 long_names[v] = d[v].attrs.get("long_name", v)
 
-    axes = status.get("axes")
-    keys = [k for k, _ in axes] if axes else list(dict.fromkeys(k for r in recs for k in r["params"]))
-    reserved = set(names) | {"time", "point", "point_id", "state"} | {f"run_{n}" for n in
-                                                                      ("wall_s", "job_wall_s", "steps", "n_particles",
-                                                                       "particle_steps", "ranks")}
-    dim_of = _dim_names(keys, reserved)
-    if axes:
-        dims = [dim_of[k] for k, _ in axes]
-        shape = tuple(len(v) for _, v in axes)
-        where = {r["id"]: tuple(list(vals).index(r["params"][k]) for k, vals in axes) for r in recs}
-        coords = {dim_of[k]: (dim_of[k], list(vals), _coord_attrs(k)) for k, vals in axes}
-    else:
-        dims, shape = ["point"], (len(recs),)
-        where = {r["id"]: (i,) for i, r in enumerate(recs)}
-        coords = {"point": ("point", [r["id"] for r in recs])}
-        for k in keys:
-            vals = [r["params"].get(k) for r in recs]
-            numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals if v is not None)
-            vals = [np.nan if v is None else v for v in vals] if numeric else ["" if v is None else str(v)
-                                                                              for v in vals]
-            coords[dim_of[k]] = ("point", vals, _coord_attrs(k))
-
+    reserved = set(names) | RESERVED
+    dims, shape, where, coords = _layout(status, recs, reserved)
     data = {}
     for v in names:
         arr = np.full(shape + grid.shape, np.nan)
@@ -202,7 +251,7 @@ def load_study(study, quick: bool = False, results=RESULTS_DIR, max_samples: int
                                      "long_name": "simulated time (common grid, linear interpolation)"})
     attrs = {"study": status["study"], "analysis": status["analysis"], "base": status["base"],
              "campaign": status["campaign"], "quick": int(bool(status.get("quick"))),
-             "description": status.get("description", ""), "axes": json.dumps(axes),
+             "description": status.get("description", ""), "axes": json.dumps(status.get("axes")),
              "set": json.dumps(status.get("set") or {})}
     return xr.Dataset(data, coords=coords, attrs=attrs)
 

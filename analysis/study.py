@@ -39,7 +39,9 @@ import numpy as np
 from mpsmpi.campaign import DONE, RESULTS_DIR
 from mpsmpi.scene import SceneError, load_scene
 
+from .contact_angles import measure_contact_angle, surface_flags
 from .load import load_study, runs, study_dir
+from .periods import measure_period
 
 __all__ = ["surface_flags", "measure", "measure_solver", "analyse", "main"]
 
@@ -59,85 +61,20 @@ def _nan_result(reason):
     return {"measured": math.nan, "reference": math.nan, "error": math.nan, "extra": {}, "reason": reason}
 
 
-# ----------------------------------------------------------------------------- surface
-
-
-def surface_flags(fluid_pos, other_pos, l0, re_over_l0=2.1, beta=0.97, other_kind=None):
-    """Free-surface flags of fluid particles: ``n_i < beta n0``.
-
-    ``n_i = sum_j w(r_ij)``, ``w = re/r - 1`` (Koshizuka & Oka 1996) over fluid
-    and ``other_pos`` (wall, dummy) particles within ``re = re_over_l0 l0``;
-    ``n0`` is the interior value on the square/cubic lattice. Positions in m.
-    """
-    from mpsmpi.kernels.neighbours import build_neighbour_list
-    from mpsmpi.kernels.operators import lattice_constants, number_density
-
-    fluid_pos = np.asarray(fluid_pos, dtype=float)
-    other_pos = np.asarray(other_pos, dtype=float).reshape(-1, fluid_pos.shape[1])
-    nf, d = fluid_pos.shape
-    pos = np.ascontiguousarray(np.concatenate([fluid_pos, other_pos]))
-    kind = np.concatenate([np.zeros(nf, np.int8), np.ones(len(other_pos), np.int8) if other_kind is None
-                           else np.asarray(other_kind, np.int8)])
-    gid = np.arange(len(pos), dtype=np.int64)
-    re = re_over_l0 * l0
-    ptr, idx = build_neighbour_list(pos, gid, nf, re)
-    n = np.zeros(nf)
-    number_density(pos, kind, ptr, idx, re, np.array([True, True, True]), n)
-    n0 = lattice_constants(d, re_over_l0)[0]
-    return n < beta * n0
-
-
 # ----------------------------------------------------------------------------- per-run measures
 
 
 def _oscillation(scene, path):
-    from mpsmpi.output import open_diagnostics
-
-    from .oscillation import (damped_period, fit_damped_oscillation, lamb_period_2d, lamb_period_3d,
-                              viscous_damping_2d, viscous_damping_3d)
-
-    drop = next((f for f in scene.fluids if f.shape != "rectangle"), None)
-    if drop is None or scene.surface_tension is None:
-        raise ValueError("needs a circle/ellipse fluid and the surface_tension effect")
-    R = float(np.mean(drop.semi_axes))
-    mode = drop.velocity_field.mode if drop.velocity_field is not None else 2
-    rho, sigma = scene.material.density, scene.surface_tension.sigma
-    nu = scene.viscosity.nu if scene.viscosity is not None else 0.0
-    lamb = lamb_period_2d if scene.dim == 2 else lamb_period_3d
-    visc = viscous_damping_2d if scene.dim == 2 else viscous_damping_3d
-    T0, gamma_ref = lamb(sigma, rho, R, mode), visc(nu, R, mode)
-    T_ref = damped_period(T0, gamma_ref)
-    d = open_diagnostics(path)
-    if "deformation" in d:
-        signal, y = "deformation", d.deformation.values
-    else:
-        signal, y = "extent difference", (d.x_max - d.x_min - (d.y_max - d.y_min)).values
-    fit = fit_damped_oscillation(d.time.values, y)
-    return {"measured": fit["period"], "reference": T_ref, "error": (fit["period"] - T_ref) / T_ref,
-            "extra": {"damping": fit["damping"], "damping_ref": gamma_ref,
-                      "damping_error": (fit["damping"] - gamma_ref) / gamma_ref if gamma_ref else math.nan,
-                      "period_lamb_inviscid": T0, "n_periods": fit["n_periods"], "signal": signal}}
+    m = measure_period(scene, path)
+    return {"measured": m["period"], "reference": m["period_ref"], "error": m["period_error"],
+            "extra": {k: m[k] for k in ("damping", "damping_ref", "damping_error", "period_lamb_inviscid",
+                                        "n_periods", "signal")}}
 
 
 def _contact_angle(scene, path):
-    from mpsmpi.output import open_frames
-
-    from .contact_angle import contact_angle
-
-    if scene.dim != 2 or scene.wetting is None or not scene.walls:
-        raise ValueError("needs a 2D scene with the wetting effect and a wall")
-    fr = open_frames(path, frames=slice(-1, None))
-    wall = open_frames(path, "wall", frames=slice(-1, None))
-    pos = fr.position.values[0]
-    surf = surface_flags(pos, wall.position.values, scene.l0, scene.kernel.re_pnd, scene.surface.beta,
-                         wall.kind.values)
-    wall_y = scene.walls[0].lo[-1]   # floor and tank: the fluid side is at lo[-1]
-    res = contact_angle(pos[surf], wall_y, exclude_below=scene.l0)
-    theta0 = scene.wetting.contact_angle
-    return {"measured": res["angle_deg"], "reference": theta0, "error": res["angle_deg"] - theta0,
-            "extra": {"n_surface": int(surf.sum()), "radius": res["radius"],
-                      "base_half_width": res["base_half_width"], "rms_residual": res["rms_residual"],
-                      "t_frame": float(fr.time.values[0])}}
+    m = measure_contact_angle(scene, path)
+    return {"measured": m["angle"], "reference": m["theta0"], "error": m["angle_error"],
+            "extra": {k: m[k] for k in ("n_surface", "radius", "base_half_width", "rms_residual", "t_frame")}}
 
 
 def _dam_break(scene, path):

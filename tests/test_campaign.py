@@ -212,6 +212,24 @@ def test_tiny_study_runs_resumes_reports(tmp_path):
     assert np.isnan(ds.run_wall_s.sel(l0=-1.0)).all() and ds.state.sel(l0=-1.0, np=1) == "failed"
     assert float(ds["time.t_end"]) == 0.02
 
+    # per-run measurements over the same axes (what analysis/periods.py and
+    # analysis/contact_angles.py build on)
+    from analysis.load import measure_runs
+    from analysis.periods import periods
+
+    def two_particle_counts(scene, path):
+        with h5py.File(path, "r") as f:
+            return {"n": float(f.attrs["n_particles"]), "l0_run": float(f.attrs["l0"])}
+
+    m = measure_runs(out, two_particle_counts, {"n": {"units": "1"}, "l0_run": {"units": "m"}})
+    assert m.n.dims == ("l0", "np") and m.l0_run.attrs["units"] == "m"
+    assert m.l0_run.sel(l0=0.0125, np=2) == 0.0125 and m.n.sel(l0=0.01, np=1) == ds.run_n_particles.sel(l0=0.01, np=1)
+    assert np.isnan(m.n.sel(l0=-1.0)).all() and "must be > 0" in str(m.reason.sel(l0=-1.0, np=1).item())
+    p = periods(out)
+    assert np.isnan(p.period).all(), "a hydrostatic tank has no drop to oscillate"
+    assert "not measurable: needs a circle/ellipse fluid" in str(p.reason.sel(l0=0.01, np=1).item())
+    assert p.period.attrs["units"] == "s" and p.damping.attrs["units"] == "s-1"
+
     assert study_main([str(out)]) == 0
     report = json.loads((out / "report.json").read_text())
     recs = {r["id"]: r for r in report["records"]}

@@ -1,0 +1,87 @@
+"""Equilibrium contact angle of a sessile-drop run, compared with theta0.
+
+The angle is measured on the run's last frame: its free-surface particles
+(a fluid particle with ``n_i < beta n0``, PND over fluid, wall and dummy
+particles within ``re_pnd l0``; :func:`surface_flags`) get a
+circle fitted to them, rows within l0 of the wall left out, and the angle is
+where that circle meets the wall, measured inside the liquid
+(:func:`analysis.contact_angle.contact_angle`). The reference is the scene's
+static angle ``wetting.contact_angle`` (degrees).
+
+:func:`contact_angles` does this for every run of a study::
+
+    from analysis.contact_angles import contact_angles
+    ds = contact_angles("wetting_angles")
+    ds.angle_error.to_series()
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from mpsmpi.campaign import RESULTS_DIR
+
+from .load import measure_runs
+
+__all__ = ["surface_flags", "measure_contact_angle", "contact_angles", "VARIABLES"]
+
+VARIABLES = {
+    "angle": {"units": "degree", "long_name": "equilibrium contact angle (circle fit)"},
+    "theta0": {"units": "degree", "long_name": "static contact angle of the scene"},
+    "angle_error": {"units": "degree", "long_name": "angle - theta0"},
+    "radius": {"units": "m", "long_name": "radius of the fitted circle"},
+    "base_half_width": {"units": "m", "long_name": "half the wetted length"},
+    "rms_residual": {"units": "m", "long_name": "rms distance of the surface particles from the circle"},
+    "n_surface": {"units": "1", "long_name": "surface particles fitted"},
+    "t_frame": {"units": "s", "long_name": "time of the measured frame"},
+}
+
+
+def surface_flags(fluid_pos, other_pos, l0, re_over_l0=2.1, beta=0.97, other_kind=None):
+    """Free-surface flags of fluid particles: ``n_i < beta n0``.
+
+    ``n_i = sum_j w(r_ij)``, ``w = re/r - 1`` (Koshizuka & Oka 1996) over fluid
+    and ``other_pos`` (wall, dummy) particles within ``re = re_over_l0 l0``;
+    ``n0`` is the interior value on the square/cubic lattice. Positions in m.
+    """
+    from mpsmpi.kernels.neighbours import build_neighbour_list
+    from mpsmpi.kernels.operators import lattice_constants, number_density
+
+    fluid_pos = np.asarray(fluid_pos, dtype=float)
+    other_pos = np.asarray(other_pos, dtype=float).reshape(-1, fluid_pos.shape[1])
+    nf, d = fluid_pos.shape
+    pos = np.ascontiguousarray(np.concatenate([fluid_pos, other_pos]))
+    kind = np.concatenate([np.zeros(nf, np.int8), np.ones(len(other_pos), np.int8) if other_kind is None
+                           else np.asarray(other_kind, np.int8)])
+    gid = np.arange(len(pos), dtype=np.int64)
+    re = re_over_l0 * l0
+    ptr, idx = build_neighbour_list(pos, gid, nf, re)
+    n = np.zeros(nf)
+    number_density(pos, kind, ptr, idx, re, np.array([True, True, True]), n)
+    n0 = lattice_constants(d, re_over_l0)[0]
+    return n < beta * n0
+
+
+def measure_contact_angle(scene, path) -> dict:
+    """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
+    from mpsmpi.output import open_frames
+
+    from .contact_angle import contact_angle
+
+    if scene.dim != 2 or scene.wetting is None or not scene.walls:
+        raise ValueError("needs a 2D scene with the wetting effect and a wall")
+    fr = open_frames(path, frames=slice(-1, None))
+    wall = open_frames(path, "wall", frames=slice(-1, None))
+    pos = fr.position.values[0]
+    surf = surface_flags(pos, wall.position.values, scene.l0, scene.kernel.re_pnd, scene.surface.beta,
+                         wall.kind.values)
+    wall_y = scene.walls[0].lo[-1]   # floor and tank: the fluid side is at lo[-1]
+    res = contact_angle(pos[surf], wall_y, exclude_below=scene.l0)
+    theta0 = scene.wetting.contact_angle
+    return {"angle": res["angle_deg"], "theta0": theta0, "angle_error": res["angle_deg"] - theta0,
+            "radius": res["radius"], "base_half_width": res["base_half_width"],
+            "rms_residual": res["rms_residual"], "n_surface": int(surf.sum()), "t_frame": float(fr.time.values[0])}
+
+
+def contact_angles(study, quick: bool = False, results=RESULTS_DIR):
+    """Equilibrium angle of every run of a study against theta0, as an xarray Dataset over its axes."""
+    return measure_runs(study, measure_contact_angle, VARIABLES, quick, results)
