@@ -165,6 +165,18 @@ def _log_ok(values):
     return v.size >= 2 and v.max() / v.min() > 100
 
 
+def _finish(fig, ax, path, plt, xlabel, ylabel, title):
+    """Label, grid and legend an error plot, then write it as a PNG and close it."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _plot_error_vs_l0(doc, path, plt):
     fig, ax = plt.subplots(figsize=(6, 4.5))
     orders = {tuple(o["group"].items()): o for o in doc["cost"]["orders"]}
@@ -178,14 +190,8 @@ def _plot_error_vs_l0(doc, path, plt):
             xs = np.geomspace(x.min(), x.max(), 20)
             ax.loglog(xs, o["C"] * xs ** o["order"], "-", color=line.get_color(),
                       label=f"fit C l0^p, p = {o['order']:.2f}")
-    ax.set_xlabel("l0 (m)")
-    ax.set_ylabel(f"|error| ({doc['error_definition']})")
-    ax.set_title(f"{doc['study']}: error vs particle spacing", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, path, plt, "l0 (m)", f"|error| ({doc['error_definition']})",
+            f"{doc['study']}: error vs particle spacing")
 
 
 def _plot_error_vs_cost(doc, cost, label, path, plt):
@@ -203,14 +209,7 @@ def _plot_error_vs_cost(doc, cost, label, path, plt):
     fr = [(by_id[i][cost], abs(by_id[i]["error"])) for i in ids if i in by_id and by_id[i]["error"] != 0]
     if len(fr) > 1:
         ax.loglog(*zip(*fr), "k--", lw=0.8, label="frontier")
-    ax.set_xlabel(label)
-    ax.set_ylabel(f"|error| ({doc['error_definition']})")
-    ax.set_title(f"{doc['study']}: what accuracy costs", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, path, plt, label, f"|error| ({doc['error_definition']})", f"{doc['study']}: what accuracy costs")
 
 
 def _plot_error_vs_axis(doc, key, path, plt):
@@ -229,14 +228,8 @@ def _plot_error_vs_axis(doc, key, path, plt):
     ax.set_yscale("log" if ylog else "linear")
     if not ylog:
         ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel(key)
-    ax.set_ylabel(("|error|" if ylog else "error") + f" ({doc['error_definition']})")
-    ax.set_title(f"{doc['study']}: error vs {key.split('.')[-1]}", fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, path, plt, key, ("|error|" if ylog else "error") + f" ({doc['error_definition']})",
+            f"{doc['study']}: error vs {key.split('.')[-1]}")
 
 
 def _plot_signals(ds, name, path, plt, max_curves=24):
