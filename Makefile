@@ -42,8 +42,9 @@ test-mpi: setup
 validate: setup
 	$(PY) -m mpsmpi.validate --np $(NP)
 
+# BENCH: extra options of mpsmpi.bench, e.g. BENCH=--big (adds the 1e6-particle case), BENCH=--no-surface
 bench: setup
-	$(PY) -m mpsmpi.bench --np $(NP)
+	$(PY) -m mpsmpi.bench --np $(NP) $(BENCH)
 
 # every hard scene in jobs/hard/ -> results/stress/summary.json (a report: exit 0 even if cases fail)
 stress: setup

@@ -1,70 +1,362 @@
-"""``make bench``: time the 2D dam break at about 1e4 and 1e5 particles on 1
-and NP ranks (a benchmark, not a test).
+"""``make bench``: time the MPS step against its pressure-solve floor, on 1 and NP ranks
+(a benchmark, not a test).
 
-Writes ``results/bench/summary.json`` (records: case, particles, ranks,
-steps, us_per_particle_step, ppe_iterations_mean, stage_ms per stage) and
-prints a table. The first steps (JIT loading, first AMG set-up) are excluded.
+Cases (``CASES``): the 2D dam break at about 1e4, 1e5 (and, with ``--big``,
+1e6) particles on 1 and NP ranks; at about 1e5 particles on NP ranks a zero-g
+droplet without surface tension, with CSF and with the pair potential, and a
+sessile drop under gravity without and with surface tension + wetting.
+
+Every case runs as its own ``mpirun -n R`` job (``--worker``): it builds the
+scene, takes ``WARMUP`` steps (JIT loading, first AMG set-up), then times
+``steps`` steps of ``Simulation.step`` (the whole MPS step: migration, halo,
+neighbours, effects, PPE assembly and solve, correction, diagnostics; no
+output, frames are off). Then, in the same process, the **PPE floor**: the
+last step's assembled pressure system (same matrix, right-hand side, ranks
+and PETSc options as the scene: CG + BoomerAMG, the scene's rtol) solved by a
+fresh KSP from a zero initial guess, timing set-up + solve (the matrix
+creation is not counted), median of ``floor_reps`` repetitions.
+
+Memory (``bytes_per_particle``): the peak resident set size (VmHWM from
+/proc/self/status, reset after the warm-up) during the timed steps minus the resident size before the
+scene was built (imports done), summed over ranks, per particle; so it counts
+the particle arrays, neighbour lists, PETSc matrix and AMG hierarchy and the
+JIT code, not the interpreter and libraries (``rss_total_bytes_per_particle``
+counts everything).
+
+Writes ``results/bench/summary.json``: a JSON list of records, each with a
+``record`` key:
+
+* ``case``: case, scene, particles, ranks, steps, us_per_particle_step,
+  ppe_floor_us_per_particle, ratio_to_floor (step / floor; wall clock), the
+  same in CPU time of the slowest rank (step_cpu_ms, ppe_floor_cpu_ms,
+  ratio_to_floor_cpu: less disturbed by other jobs), ppe_iterations_mean,
+  floor_iterations_mean, stage_ms (mean ms per step of each stage, the
+  slowest rank), bytes_per_particle, rss_total_bytes_per_particle;
+* ``scaling`` (per case run on 1 and NP ranks): speedup and efficiency of
+  the step and of the floor;
+* ``growth``: us_per_particle_step of the largest dam break over the smallest;
+* ``overhead``: added cost of surface tension / wetting over the same scene
+  without it (same ranks, same run), with the 30 % target;
+* ``targets``: the issue's targets, measured value and whether met;
+* ``meta``: command, date, load average before and after, host CPU count.
+
+Timings on a shared machine are noisy: compare ratios within one run.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import statistics
+import subprocess
 import sys
+import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 
-from .launch import run_scene
+from .launch import MPI_ENV
 
 OUT = Path("results/bench")
-SIZES = {"dam_break_1e4": 0.0015, "dam_break_1e5": 0.0004}
 WARMUP = 3
 
+# name: scene, overrides, tables removed, group; l0 chosen for the particle count in the name
+CASES = {
+    "dam_break_1e4": ("jobs/dam_break.toml", {"l0": 0.0015}, (), "size"),
+    "dam_break_1e5": ("jobs/dam_break.toml", {"l0": 0.0004}, (), "size"),
+    "dam_break_1e6": ("jobs/dam_break.toml", {"l0": 0.00012}, (), "big"),
+    "droplet_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6}, ("surface_tension",), "surface"),
+    "droplet_csf_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, "surface_tension.model": "csf"}, (),
+                        "surface"),
+    "droplet_potential_1e5": ("jobs/droplet_oscillation.toml",
+                              {"l0": 5.6e-6, "surface_tension.model": "potential"}, (), "surface"),
+    "sessile_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("surface_tension", "wetting"), "surface"),
+    "sessile_wetting_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, (), "surface"),
+}
+# surface-tension case -> the same scene without it
+BASELINE = {"droplet_csf_1e5": "droplet_1e5", "droplet_potential_1e5": "droplet_1e5",
+            "sessile_wetting_1e5": "sessile_1e5"}
+TARGETS = {"ratio_to_floor": 2.0, "growth": 1.3, "efficiency": 0.85, "overhead": 0.30}
 
-def measure(case, l0, ranks, steps):
-    out = OUT / f"{case}_np{ranks}.h5"
-    rc, wall, err = run_scene("jobs/dam_break.toml", out, ranks, {"l0": l0, "output.every": 0.0},
-                              extra=["--overwrite", "--max-steps", str(steps + WARMUP)])
-    if rc:
-        raise RuntimeError(f"{case} on {ranks} ranks failed: {err}")
-    with h5py.File(out, "r") as f:
-        n = int(f.attrs["n_particles"])
-        obs = f["observables"]
-        step_wall = np.diff(obs["wall_s/value"][()])[WARMUP - 1:]
-        stages = {k[5:]: float(np.mean(obs[k]["value"][WARMUP:]) * 1e3) for k in obs if k.startswith("time_")}
-        its = float(np.mean(obs["ppe_iterations/value"][WARMUP:]))
-    return {"case": case, "particles": n, "ranks": ranks, "steps": len(step_wall),
-            "us_per_particle_step": float(np.mean(step_wall) / n * 1e6), "ppe_iterations_mean": its,
-            "stage_ms": stages}
+
+# ---------------------------------------------------------------------- worker (inside mpirun)
+def _status_bytes(key):
+    """VmRSS / VmHWM of this process (bytes), from /proc/self/status."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _reset_peak_rss():
+    """Start a new VmHWM window (Linux >= 4.0: write 5 to clear_refs); False if not allowed."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def build_scene(scene_path, overrides, drop=()):
+    """The scene file with dotted ``overrides`` set and top-level tables ``drop`` removed."""
+    from .scene import parse_scene, read_toml, set_dotted
+
+    data, text = read_toml(scene_path)
+    for k, v in overrides.items():
+        data = set_dotted(data, k, v)
+    for k in drop:
+        data.pop(k, None)
+    return parse_scene(data, str(scene_path), text)
+
+
+def ppe_floor(comm, system, pressure, reps):
+    """Seconds of CG + BoomerAMG set-up + solve of ``system`` = (indptr, indices,
+    data, rhs) with the scene's options, fresh KSP and zero guess each time:
+    (median seconds, mean iterations)."""
+    from petsc4py import PETSc
+
+    from .pressure_poisson import PressureSolver
+
+    indptr, cols, vals, rhs = system
+    solver = PressureSolver(comm, pressure.petsc_options, pressure.rtol, pressure.max_it)
+    n = len(rhs)
+    A = PETSc.Mat().createAIJ(size=((n, None), (n, None)), csr=(indptr, cols, vals), comm=comm)
+    A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+    A.assemble()
+    b = A.createVecLeft()
+    x = A.createVecRight()
+    b.array[:] = rhs
+    times, its = [], []
+    for _ in range(reps):
+        solver.renew_ksp()
+        x.set(0.0)
+        comm.Barrier()
+        t0 = time.perf_counter()
+        solver.ksp.setOperators(A)
+        solver.ksp.solve(b, x)
+        comm.Barrier()
+        times.append(time.perf_counter() - t0)
+        its.append(solver.ksp.getIterationNumber())
+        if solver.ksp.getConvergedReason() < 0:
+            raise RuntimeError(f"PPE floor solve did not converge (reason {solver.ksp.getConvergedReason()})")
+    solver.destroy()
+    A.destroy(); b.destroy(); x.destroy()
+    return statistics.median(times), float(np.mean(its))
+
+
+def measure_case(comm, case, scene_path, overrides, drop, steps, warmup=WARMUP, floor_reps=3):
+    """Time one case on ``comm``; returns the ``case`` record (on every rank)."""
+    from mpi4py import MPI
+    from petsc4py import PETSc  # noqa: F401  (loaded before the baseline, like the stepper)
+
+    from .stepper import Simulation
+
+    rss0 = _status_bytes("VmRSS")
+    scene = build_scene(scene_path, overrides, drop)
+    sim = Simulation(scene, comm)
+    sim.ppe.keep_system = True
+    try:
+        for _ in range(warmup):
+            sim.step()
+        stage_s = dict.fromkeys(sim.stage_names(), 0.0)
+        its = []
+        # the peak over the timed steps only (not the start-up, which builds every particle on every rank)
+        peak_window = "timed steps" if _reset_peak_rss() else "whole run"
+        comm.Barrier()
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        for _ in range(steps):
+            sim.step()
+            for k, v in sim.timers.items():
+                stage_s[k] = stage_s.get(k, 0.0) + v
+            its.append(sim.diag["ppe_iterations"])
+        comm.Barrier()
+        step_s = (time.perf_counter() - t0) / steps
+        step_cpu = (time.process_time() - c0) / steps
+        hwm = _status_bytes("VmHWM")
+        rss_end = _status_bytes("VmRSS")
+        c0 = time.process_time()
+        floor_s, floor_its = ppe_floor(comm, sim.ppe.last_system, scene.pressure, floor_reps)
+        floor_cpu = (time.process_time() - c0) / floor_reps
+    finally:
+        sim.ppe.destroy()
+    names = list(stage_s)
+    worst = np.array([stage_s[k] for k in names])
+    if comm.Get_size() > 1:
+        comm.Allreduce(MPI.IN_PLACE, worst, op=MPI.MAX)
+    cpu = np.array([step_cpu, floor_cpu])
+    if comm.Get_size() > 1:
+        comm.Allreduce(MPI.IN_PLACE, cpu, op=MPI.MAX)
+    mem = np.array([hwm - rss0, max(hwm, rss_end)], float)
+    if comm.Get_size() > 1:
+        comm.Allreduce(MPI.IN_PLACE, mem, op=MPI.SUM)
+    n = sim.n_total
+    return {"record": "case", "case": case, "scene": str(scene_path), "particles": int(n),
+            "ranks": comm.Get_size(), "steps": steps,
+            "us_per_particle_step": step_s / n * 1e6, "step_ms": step_s * 1e3,
+            "ppe_floor_us_per_particle": floor_s / n * 1e6, "ppe_floor_ms": floor_s * 1e3,
+            "ratio_to_floor": step_s / floor_s,
+            # CPU seconds (slowest rank; includes MPI's busy waiting): less sensitive to other jobs on the machine
+            "step_cpu_ms": cpu[0] * 1e3, "ppe_floor_cpu_ms": cpu[1] * 1e3, "ratio_to_floor_cpu": cpu[0] / cpu[1],
+            "ppe_iterations_mean": float(np.mean(its)), "floor_iterations_mean": floor_its,
+            "stage_ms": {k: float(v / steps * 1e3) for k, v in zip(names, worst) if v > 0},
+            "bytes_per_particle": float(mem[0] / n), "rss_total_bytes_per_particle": float(mem[1] / n),
+            "memory_peak_window": peak_window}
+
+
+def worker(spec):
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    rec = measure_case(comm, spec["case"], spec["scene"], spec["overrides"], spec["drop"], spec["steps"],
+                       spec.get("warmup", WARMUP), spec.get("floor_reps", 3))
+    if comm.Get_rank() == 0:
+        Path(spec["out"]).write_text(json.dumps(rec))
+    return 0
+
+
+# ---------------------------------------------------------------------- driver
+def run_case(case, ranks, steps, floor_reps, timeout=1800):
+    """One case as its own mpirun job; returns its record."""
+    scene, overrides, drop, _ = CASES[case]
+    out = OUT / f"{case}_np{ranks}.json"
+    out.unlink(missing_ok=True)
+    spec = {"case": case, "scene": scene, "overrides": overrides, "drop": list(drop), "steps": steps,
+            "floor_reps": floor_reps, "out": str(out)}
+    cmd = [sys.executable, "-m", "mpi4py", "-m", "mpsmpi.bench", "--worker", json.dumps(spec)]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), "--oversubscribe"] + cmd
+    # a child mpirun must not believe it runs inside this process's MPI job
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
+    env.update(MPI_ENV)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+    if r.returncode or not out.exists():
+        tail = "\n".join((r.stderr or r.stdout).strip().splitlines()[-8:])
+        raise RuntimeError(f"bench case {case} on {ranks} rank(s) failed (exit {r.returncode}):\n{tail}")
+    return json.loads(out.read_text())
+
+
+def summarise(cases, np_):
+    """Scaling, growth, overhead and target records from the case records."""
+    by = {(r["case"], r["ranks"]): r for r in cases}
+    out = []
+    for (case, ranks), r in sorted(by.items()):
+        one = by.get((case, 1))
+        if ranks > 1 and one:
+            sp = one["step_ms"] / r["step_ms"]
+            fsp = one["ppe_floor_ms"] / r["ppe_floor_ms"]
+            out.append({"record": "scaling", "case": case, "particles": r["particles"], "ranks": [1, ranks],
+                        "speedup": sp, "efficiency": sp / ranks, "floor_speedup": fsp,
+                        "floor_efficiency": fsp / ranks})
+    dams = sorted({r["case"] for r in cases if r["case"].startswith("dam_break")},
+                  key=lambda c: by.get((c, 1), by.get((c, np_)))["particles"])
+    if len(dams) >= 2:
+        for ranks in sorted({1, np_}):
+            lo, hi = by.get((dams[0], ranks)), by.get((dams[-1], ranks))
+            if lo and hi:
+                out.append({"record": "growth", "ranks": ranks, "from": dams[0], "to": dams[-1],
+                            "particles": [lo["particles"], hi["particles"]],
+                            "ratio": hi["us_per_particle_step"] / lo["us_per_particle_step"],
+                            "curve": [[by[(c, ranks)]["particles"], by[(c, ranks)]["us_per_particle_step"]]
+                                      for c in dams if (c, ranks) in by]})
+    for case, base in BASELINE.items():
+        for ranks in sorted({1, np_}):
+            a, b = by.get((case, ranks)), by.get((base, ranks))
+            if a and b:
+                out.append({"record": "overhead", "case": case, "baseline": base, "ranks": ranks,
+                            "added_cost": a["step_ms"] / b["step_ms"] - 1.0, "target": TARGETS["overhead"]})
+    targets = []
+    main = by.get(("dam_break_1e5", np_))
+    if main:
+        targets.append(("step / PPE floor, dam_break_1e5, np %d" % np_, main["ratio_to_floor"],
+                        "<=", TARGETS["ratio_to_floor"]))
+    for s in out:
+        if s["record"] == "scaling" and s["case"] == "dam_break_1e5":
+            targets.append((f"efficiency 1 -> {np_} ranks, dam_break_1e5", s["efficiency"], ">=",
+                            TARGETS["efficiency"]))
+        if s["record"] == "growth":
+            targets.append((f"per-particle-step growth {s['from']} -> {s['to']}, np {s['ranks']}", s["ratio"],
+                            "<=", TARGETS["growth"]))
+        if s["record"] == "overhead":
+            targets.append((f"added cost {s['case']} vs {s['baseline']}, np {s['ranks']}", s["added_cost"],
+                            "<=", TARGETS["overhead"]))
+    out.append({"record": "targets", "targets": [
+        {"what": w, "measured": v, "target": f"{op} {t}", "met": bool(v <= t if op == "<=" else v >= t)}
+        for w, v, op, t in targets]})
+    return out
 
 
 def format_table(records):
-    stages = sorted({s for r in records for s in r["stage_ms"]}, key=lambda s: -records[-1]["stage_ms"].get(s, 0))
-    head = f"{'case':16s} {'N':>8s} {'np':>3s} {'us/(p*step)':>12s} {'PPE its':>8s}  " + \
-           " ".join(f"{s[:10]:>10s}" for s in stages[:8])
+    cases = [r for r in records if r["record"] == "case"]
+    stages = sorted({s for r in cases for s in r["stage_ms"]},
+                    key=lambda s: -max(r["stage_ms"].get(s, 0) / r["step_ms"] for r in cases))
+    head = (f"{'case':22s} {'N':>8s} {'np':>3s} {'us/(p*st)':>9s} {'floor':>6s} {'ratio':>5s} {'its':>4s} "
+            f"{'B/p':>6s}  " + " ".join(f"{s[:9]:>9s}" for s in stages))
     lines = [head, "-" * len(head)]
+    for r in cases:
+        lines.append(f"{r['case']:22s} {r['particles']:8d} {r['ranks']:3d} {r['us_per_particle_step']:9.2f} "
+                     f"{r['ppe_floor_us_per_particle']:6.2f} {r['ratio_to_floor']:5.2f} "
+                     f"{r['ppe_iterations_mean']:4.1f} {r['bytes_per_particle']:6.0f}  " +
+                     " ".join(f"{r['stage_ms'].get(s, 0):9.1f}" for s in stages))
+    lines.append("(us/(p*st), floor: microseconds per particle and step; ratio = step / PPE floor; "
+                 "B/p: bytes per particle; stage columns: mean ms per step, slowest rank)")
     for r in records:
-        lines.append(f"{r['case']:16s} {r['particles']:8d} {r['ranks']:3d} {r['us_per_particle_step']:12.2f} "
-                     f"{r['ppe_iterations_mean']:8.1f}  " +
-                     " ".join(f"{r['stage_ms'].get(s, 0):10.2f}" for s in stages[:8]))
-    lines.append("(stage columns: mean milliseconds per step)")
+        if r["record"] == "scaling":
+            lines.append(f"scaling {r['case']}: speedup {r['speedup']:.2f} on {r['ranks'][1]} ranks, efficiency "
+                         f"{100 * r['efficiency']:.0f} % (PPE floor {100 * r['floor_efficiency']:.0f} %)")
+        elif r["record"] == "growth":
+            lines.append(f"growth np {r['ranks']}: {r['from']} -> {r['to']}: x{r['ratio']:.2f} per particle-step")
+        elif r["record"] == "overhead":
+            lines.append(f"overhead np {r['ranks']}: {r['case']} vs {r['baseline']}: "
+                         f"{100 * r['added_cost']:+.0f} %")
+        elif r["record"] == "targets":
+            for t in r["targets"]:
+                lines.append(f"target {'met    ' if t['met'] else 'MISSED '} {t['what']}: {t['measured']:.3f} "
+                             f"(target {t['target']})")
     return "\n".join(lines)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m mpsmpi.bench", description=__doc__.splitlines()[0])
-    p.add_argument("--np", type=int, default=2)
-    p.add_argument("--steps", type=int, default=20)
+    p.add_argument("--np", type=int, default=2, help="ranks of the parallel runs (default 2)")
+    p.add_argument("--steps", type=int, default=20, help="timed steps of the <= 1e5 cases (default 20)")
+    p.add_argument("--big", action="store_true", help="also the ~1e6-particle dam break (a few minutes)")
+    p.add_argument("--big-steps", type=int, default=3, help="timed steps of the 1e6 case (default 3)")
+    p.add_argument("--surface-steps", type=int, default=10, help="timed steps of the surface-tension cases (default 10)")
+    p.add_argument("--no-surface", action="store_true", help="skip the surface-tension cases")
+    p.add_argument("--cases", nargs="+", choices=sorted(CASES), help="only these cases")
+    p.add_argument("--floor-reps", type=int, default=3, help="repetitions of the PPE floor solve (median)")
+    p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.worker:
+        return worker(json.loads(args.worker))
+    if args.np < 1:
+        p.error("--np must be >= 1")
     OUT.mkdir(parents=True, exist_ok=True)
+    names = args.cases or [c for c, v in CASES.items()
+                           if v[3] == "size" or (v[3] == "big" and args.big)
+                           or (v[3] == "surface" and not args.no_surface)]
+    load0 = os.getloadavg()
+    t_start = time.time()
     records = []
-    for case, l0 in SIZES.items():
-        for ranks in sorted({1, args.np}):
-            print(f"bench: {case} on {ranks} rank(s) ...", flush=True)
-            records.append(measure(case, l0, ranks, args.steps))
+    for case in names:
+        group = CASES[case][3]
+        steps = {"big": args.big_steps, "surface": args.surface_steps}.get(group, args.steps)
+        # surface-tension overheads are measured on NP ranks only (the 1e5 cases of interest)
+        for ranks in ([args.np] if group == "surface" else sorted({1, args.np})):
+            print(f"bench: {case} on {ranks} rank(s), {steps} steps ...", flush=True)
+            t0 = time.time()
+            records.append(run_case(case, ranks, steps, 1 if group == "big" else args.floor_reps))
+            print(f"bench:   {time.time() - t0:.0f} s", flush=True)
+    records += summarise(records, args.np)
+    records.append({"record": "meta", "command": "python -m mpsmpi.bench " + " ".join(argv or sys.argv[1:]),
+                    "date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": time.time() - t_start,
+                    "loadavg_before": load0, "loadavg_after": os.getloadavg(), "cpus": os.cpu_count()})
     (OUT / "summary.json").write_text(json.dumps(records, indent=1))
     print(format_table(records))
+    print(f"load average before {load0[0]:.2f}, after {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     return 0
 
 

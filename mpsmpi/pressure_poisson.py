@@ -31,9 +31,13 @@ DEFAULT_OPTIONS = (("ksp_type", "cg"), ("pc_type", "hypre"), ("pc_hypre_type", "
 
 
 @nb.njit(cache=True)
-def _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, rows_out_ptr, cols_out, vals_out, fill):
-    """CSR rows of A for owned particles with row_of >= 0; columns sorted."""
+def _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, cols_out, vals_out):
+    """CSR rows of A for owned particles with row_of >= 0, in one pass; columns
+    sorted. Each row is written right after the previous one. Returns nnz;
+    if that exceeds the capacity of ``cols_out``/``vals_out``, the rows from
+    the first one that did not fit on are not written (call again with nnz)."""
     d = pos.shape[1]
+    cap = len(cols_out)
     n_own = len(ptr) - 1
     r = 0
     nnz = 0
@@ -56,43 +60,87 @@ def _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, rows_out_ptr, c
                 continue
             diag += coef * w
             if row_of[j] >= 0:
-                if fill:
+                if start + cnt < cap:
                     cols_out[start + cnt] = row_of[j]
                     vals_out[start + cnt] = -coef * w
                 cnt += 1
-        if fill:
-            cols_out[start + cnt] = row_of[i]
-            vals_out[start + cnt] = diag
-            # insertion sort of the row by column index (PETSc wants sorted rows)
-            for q in range(start + 1, start + cnt + 1):
-                c = cols_out[q]
-                v = vals_out[q]
-                k = q - 1
-                while k >= start and cols_out[k] > c:
-                    cols_out[k + 1] = cols_out[k]
-                    vals_out[k + 1] = vals_out[k]
-                    k -= 1
-                cols_out[k + 1] = c
-                vals_out[k + 1] = v
-        cnt += 1
-        nnz += cnt
+        if start + cnt >= cap:
+            nnz += cnt + 1
+            r += 1
+            indptr[r] = nnz
+            continue
+        cols_out[start + cnt] = row_of[i]
+        vals_out[start + cnt] = diag
+        # insertion sort of the row by column index (PETSc wants sorted rows)
+        for q in range(start + 1, start + cnt + 1):
+            c = cols_out[q]
+            v = vals_out[q]
+            k = q - 1
+            while k >= start and cols_out[k] > c:
+                cols_out[k + 1] = cols_out[k]
+                vals_out[k + 1] = vals_out[k]
+                k -= 1
+            cols_out[k + 1] = c
+            vals_out[k + 1] = v
+        nnz += cnt + 1
         r += 1
-        if not fill:
-            rows_out_ptr[r] = nnz
+        indptr[r] = nnz
     return nnz
 
 
 def assemble_csr(pos, kind, row_of, ptr, idx, re, coef, diag_extra, int_type=np.int32):
-    """(indptr, indices, data) of this rank's rows of A, global column ids."""
+    """(indptr, indices, data) of this rank's rows of A, global column ids.
+
+    ``indices`` and ``data`` are views of buffers with a small margin: the
+    solver hands them to PETSc without a copy.
+    """
     n_rows = int((row_of[: len(ptr) - 1] >= 0).sum())
-    indptr = np.zeros(n_rows + 1, np.int64)
-    empty_i = np.zeros(0, np.int64)
-    empty_v = np.zeros(0, np.float64)
-    nnz = _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, empty_i, empty_v, False)
-    cols = np.empty(nnz, np.int64)
-    vals = np.empty(nnz, np.float64)
-    _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, cols, vals, True)
-    return indptr.astype(int_type), cols.astype(int_type), vals
+    indptr = np.zeros(n_rows + 1, int_type)
+    # the list reaches beyond re (skin, longer-range effects) and holds dummy and
+    # surface neighbours: 0.8 of it is a generous guess; a second pass if short
+    cap = int(0.8 * len(idx)) + n_rows
+    while True:
+        cols = np.empty(cap, int_type)
+        vals = np.empty(cap, np.float64)
+        nnz = _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, cols, vals)
+        if nnz <= cap:
+            return indptr, cols[:nnz], vals[:nnz]
+        cap = nnz
+
+
+@nb.njit(cache=True)
+def _split(indptr, cols, vals, rstart, rend, values_only, dptr, dcols, dvals, optr, ocols, ovals):
+    """Split global-column CSR rows into the diagonal block (columns in
+    [rstart, rend), stored local) and the off-diagonal block (global columns),
+    as PETSc's MPIAIJ keeps them. With ``values_only`` only the values are
+    written (the pattern is that of the previous call)."""
+    nd = 0
+    no = 0
+    for r in range(len(indptr) - 1):
+        for q in range(indptr[r], indptr[r + 1]):
+            c = cols[q]
+            if rstart <= c < rend:
+                if not values_only:
+                    dcols[nd] = c - rstart
+                dvals[nd] = vals[q]
+                nd += 1
+            else:
+                if not values_only:
+                    ocols[no] = c
+                ovals[no] = vals[q]
+                no += 1
+        if not values_only:
+            dptr[r + 1] = nd
+            optr[r + 1] = no
+
+
+@nb.njit(cache=True)
+def _count_local(cols, rstart, rend):
+    n = 0
+    for q in range(len(cols)):
+        if rstart <= cols[q] < rend:
+            n += 1
+    return n
 
 
 class PPESolveError(RuntimeError):
@@ -100,7 +148,15 @@ class PPESolveError(RuntimeError):
 
 
 class PressureSolver:
-    """Owns the PETSc KSP and assembles/solves one PPE per step."""
+    """Owns the PETSc KSP and assembles/solves one PPE per step.
+
+    The KSP lives as long as this rank's row count and every other rank's
+    stay the same; when any rank's count changes (surface particles leave or
+    join the system) the KSP is replaced by a fresh one with the same
+    options: PETSc cannot resize a set-up KSP, and ``KSPReset`` is not enough
+    for every preconditioner (GAMG keeps its level solvers and refuses a
+    new local size).
+    """
 
     def __init__(self, comm, scene_options=(), rtol=1e-8, max_it=1000):
         from petsc4py import PETSc
@@ -117,33 +173,125 @@ class PressureSolver:
                 + DEFAULT_OPTIONS:
             if not opts.hasName(k) and k not in ours:
                 ours[k] = v
-        for k, v in ours.items():
-            opts.setValue(k, v)
-        self.ksp = PETSc.KSP().create(comm=comm)
+        self._ours = ours
+        self.ksp = None
+        self.options = {}
+        self._local_rows = None      # rows of this rank in the current KSP's operator
+        self.ksp_builds = 0          # KSPs created so far (one per change of the row partition)
+        self.keep_system = False     # keep the last (indptr, indices, data, rhs) in last_system (benchmarks)
+        self.last_system = None
+        self.pattern_reuses = 0      # solves that refilled the kept matrix (same rows and columns)
+        self._A = self._b = self._x = None
+        self._arrays = self._pattern = None
+        self._rstart = 0
+        self.renew_ksp()
+
+    def renew_ksp(self):
+        """Replace the KSP by a fresh one configured from the options database plus this solver's options."""
+        PETSc = self.PETSc
+        if self.ksp is not None:
+            self.ksp.destroy()
+        opts = PETSc.Options()
+        added = [k for k in self._ours if not opts.hasName(k)]
+        for k in added:
+            opts.setValue(k, self._ours[k])
+        self.ksp = PETSc.KSP().create(comm=self.comm)
         self.ksp.setFromOptions()
         self.ksp.setInitialGuessNonzero(True)
         self.options = self.effective_options()
-        for k in ours:
+        for k in added:
             opts.delValue(k)
+        self.ksp_builds += 1
 
     def effective_options(self):
         """The options database as a dict (what the run actually used)."""
         return {k: str(v) for k, v in self.PETSc.Options().getAll().items()}
 
-    def solve(self, indptr, indices, data, rhs, guess):
-        """Solve A x = rhs for this rank's rows; returns (x, iterations, residual)."""
+    def _partition_changed(self, n_loc):
+        """True on every rank when any rank's row count differs from the last solve (collective)."""
+        changed = self._local_rows is not None and n_loc != self._local_rows
+        if self.comm.Get_size() > 1:
+            from mpi4py import MPI
+
+            changed = self.comm.allreduce(changed, op=MPI.LOR)
+        self._local_rows = n_loc
+        return changed
+
+    def _pattern_unchanged(self, indptr, indices):
+        """Same rows and columns as the matrix kept from the last solve, on every rank (collective)."""
+        same = self._A is not None and np.array_equal(self._pattern[0], indptr) \
+            and np.array_equal(self._pattern[1], indices)
+        if self.comm.Get_size() > 1:
+            from mpi4py import MPI
+
+            same = self.comm.allreduce(same, op=MPI.LAND)
+        return same
+
+    def _drop_matrix(self):
+        if self._A is not None:
+            self._A.destroy(); self._b.destroy(); self._x.destroy()
+        self._A = self._b = self._x = None
+        self._arrays = self._pattern = None
+
+    def _matrix(self, indptr, indices, data):
+        """The PETSc matrix of this step: the kept one with its values refilled
+        when the pattern is unchanged, else a new one. Either way PETSc works
+        on our arrays (no copy): SeqAIJ on (indptr, indices, data) themselves,
+        MPIAIJ on the diagonal / off-diagonal split of them."""
         PETSc = self.PETSc
-        n_loc = len(rhs)
-        A = PETSc.Mat().createAIJ(size=((n_loc, None), (n_loc, None)), csr=(indptr, indices, data), comm=self.comm)
+        n_loc = len(indptr) - 1
+        mpi = self.comm.Get_size() > 1
+        if self._pattern_unchanged(indptr, indices):
+            if mpi:
+                d, o = self._arrays
+                _split(indptr, indices, data, self._rstart, self._rstart + n_loc, True, d[0], d[1], d[2],
+                       o[0], o[1], o[2])
+            else:
+                np.copyto(self._arrays[2], data)
+            # the values changed behind PETSc's back: a new state makes the PC set up again
+            self._A.stateIncrease()
+            self.pattern_reuses += 1
+            return self._A
+        self._drop_matrix()
+        if mpi:
+            rstart = self.comm.exscan(n_loc) or 0
+            n_d = _count_local(indices, rstart, rstart + n_loc)
+            it = indptr.dtype
+            d = (np.zeros(n_loc + 1, it), np.empty(n_d, it), np.empty(n_d))
+            o = (np.zeros(n_loc + 1, it), np.empty(len(indices) - n_d, it), np.empty(len(indices) - n_d))
+            _split(indptr, indices, data, rstart, rstart + n_loc, False, d[0], d[1], d[2], o[0], o[1], o[2])
+            self._arrays, self._rstart = (d, o), rstart
+        else:
+            self._arrays = (indptr, indices, data)
+        A = PETSc.Mat().createAIJWithArrays(size=((n_loc, None), (n_loc, None)), csr=self._arrays, comm=self.comm)
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         A.assemble()
-        b = A.createVecLeft()
-        x = A.createVecRight()
+        # PETSc renumbers the off-diagonal columns in place: compare patterns on our own copy
+        self._pattern = (indptr, indices) if not mpi else (indptr.copy(), indices.copy())
+        self._A, self._b, self._x = A, A.createVecLeft(), A.createVecRight()
+        return A
+
+    def solve(self, indptr, indices, data, rhs, guess):
+        """Solve A x = rhs for this rank's rows; returns (x, iterations, residual).
+
+        The solver keeps the arrays (PETSc works on them when they are of
+        PETSc's integer type and float64) until the next solve: the caller
+        must not change them.
+        """
+        n_loc = len(rhs)
+        # PETSc's own types, contiguous: then PETSc uses these very arrays (refilled in place later)
+        it = self.PETSc.IntType
+        indptr, indices = np.ascontiguousarray(indptr, it), np.ascontiguousarray(indices, it)
+        data = np.ascontiguousarray(data, np.float64)
+        if self.keep_system:
+            self.last_system = (indptr, indices, data, np.array(rhs, copy=True))
+        if self._partition_changed(n_loc):
+            self._drop_matrix()
+            self.renew_ksp()
+        A = self._matrix(indptr, indices, data)
+        b, x = self._b, self._x
         b.array[:] = rhs
         x.array[:] = guess
-        # the rows change every step (surface particles leave and join); PETSc
-        # cannot resize a set-up KSP, and a reset (collective) keeps its options
-        self.ksp.reset()
         self.ksp.setOperators(A)
         self.ksp.solve(b, x)
         reason = self.ksp.getConvergedReason()
@@ -151,14 +299,16 @@ class PressureSolver:
         res = self.ksp.getResidualNorm()
         bnorm = b.norm()
         out = x.array.copy()
-        A.destroy(); b.destroy(); x.destroy()
         if reason < 0:
             raise PPESolveError(f"pressure solve did not converge (PETSc reason {reason}, {its} iterations, "
                                 f"residual {res:.3e} vs |b| {bnorm:.3e})")
         return out, its, (res / bnorm if bnorm > 0 else 0.0)
 
     def destroy(self):
-        self.ksp.destroy()
+        self._drop_matrix()
+        if self.ksp is not None:
+            self.ksp.destroy()
+            self.ksp = None
 
 
 # Option names a user may tune for the pressure solve; anything else in a

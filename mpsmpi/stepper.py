@@ -58,6 +58,7 @@ class StepState:
         self.ctx = ctx
         self.fluid_owned = self.kind[: self.n_own] == FLUID
         self.ptr = self.idx = None
+        self.ptr_pnd = self.idx_pnd = None   # the sub-list within re_pnd + skin (short-range operators)
         self.pnd_n = None            # PND at r^n (owned), when needed
         self.surface_n = None        # free-surface flags at r^n (owned + halo)
         self.diag_sum: dict[str, float] = {}
@@ -161,7 +162,8 @@ class Simulation:
         self._toc("halo", t0)
 
         t0 = self._tic()
-        st.ptr, st.idx = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list)
+        st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list,
+                                                                       ctx.re_pnd + ctx.skin)
         self._toc("neighbour", t0)
 
         n = st.n_own
@@ -169,7 +171,7 @@ class Simulation:
         if need_pnd_n:
             t0 = self._tic()
             st.pnd_n = np.zeros(n)
-            number_density(st.pos, st.kind, st.ptr, st.idx, ctx.re_pnd, MASK_ALL, st.pnd_n)
+            number_density(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, ctx.re_pnd, MASK_ALL, st.pnd_n)
             st.surface_n = st.halo_values(self._surface_flags(st, st.pnd_n))
             self._toc("surface_detection", t0)
 
@@ -190,7 +192,7 @@ class Simulation:
         # pressure
         t0 = self._tic()
         pnd = np.zeros(n)
-        number_density(st.pos, st.kind, st.ptr, st.idx, ctx.re_pnd, MASK_ALL, pnd)
+        number_density(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, ctx.re_pnd, MASK_ALL, pnd)
         surface = self._surface_flags(st, pnd)
         self._toc("surface_detection", t0)
         pressure, its, res = self._solve_pressure(st, pnd, surface)
@@ -201,14 +203,21 @@ class Simulation:
 
         t0 = self._tic()
         grad = np.zeros((n, st.dim))
-        gradient_scalar(st.pos, st.kind, st.ptr, st.idx, st.pressure, ctx.re_pnd, st.dim / ctx.n0,
+        gradient_scalar(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, st.pressure, ctx.re_pnd, st.dim / ctx.n0,
                         MASK_FLUID_WALL, True, grad)
         if self.surface_pressure_set:
             # a free-surface particle carrying a Laplace pressure is balanced by
             # the gas at P = 0 beyond it; the min shift would push it outwards
-            # by its pressure noise, so it takes the unshifted gradient
+            # by its pressure noise, so it takes the unshifted gradient. Wall
+            # particles flagged free surface (under the gas, out of the PPE, P = 0)
+            # are left out of it: they are not gas, and at P = 0 they pulled the
+            # contact-line particles along the wall (every sessile drop spread
+            # by 10-30 deg whatever its contact angle; docs/surface_tension.md)
             plain = np.zeros((n, st.dim))
-            gradient_scalar(st.pos, st.kind, st.ptr, st.idx, st.pressure, ctx.re_pnd, st.dim / ctx.n0,
+            kind_p = st.kind.copy()
+            exposed = st.halo_values(surface.astype(np.float64)) > 0.5
+            kind_p[exposed & (kind_p == WALL)] = DUMMY
+            gradient_scalar(st.pos, kind_p, st.ptr_pnd, st.idx_pnd, st.pressure, ctx.re_pnd, st.dim / ctx.n0,
                             MASK_FLUID_WALL, False, plain)
             grad[surface] = plain[surface]
         du = np.zeros((n, st.dim))
@@ -244,7 +253,7 @@ class Simulation:
         surf = pnd < sc.surface.beta * ctx.n0
         if sc.surface.count_ratio > 0:
             cnt = np.zeros(st.n_own, np.int64)
-            neighbour_count(st.pos, st.kind, st.ptr, st.idx, ctx.re_pnd, MASK_ALL, cnt)
+            neighbour_count(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, ctx.re_pnd, MASK_ALL, cnt)
             surf |= cnt < sc.surface.count_ratio * ctx.count0
         return surf
 
@@ -270,7 +279,8 @@ class Simulation:
             src = -p.relaxation * rho / dt ** 2 * (pnd - ctx.n0) / ctx.n0
         else:
             div = np.zeros(n)
-            divergence(st.pos, st.kind, st.ptr, st.idx, st.vel, ctx.re_pnd, st.dim / ctx.n0, MASK_FLUID_WALL, div)
+            divergence(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, st.vel, ctx.re_pnd, st.dim / ctx.n0, MASK_FLUID_WALL,
+                       div)
             src = rho / dt * div - p.relaxation * rho / dt ** 2 * (st.pnd_n - ctx.n0) / ctx.n0
         rhs = -src[in_system]
         # effects may set the pressure of free-surface particles (a Laplace jump)

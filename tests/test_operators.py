@@ -97,14 +97,21 @@ def test_divergence_of_linear_velocity():
     assert np.allclose(out[inner], 1.5, atol=1e-9)
 
 
-def test_neighbour_list_matches_brute_force_and_is_sorted_by_gid():
+def test_neighbour_list_matches_brute_force_in_a_layout_independent_order():
     rng = np.random.default_rng(1)
     pos = rng.uniform(0, 1, (400, 2))
     gid = rng.permutation(400).astype(np.int64)
     ptr, idx = build_neighbour_list(pos, gid, 300, 0.13)
+    # the same particles in another local order, with extra far-away ones: same gid sequences
+    perm = np.concatenate([rng.permutation(300), 300 + rng.permutation(100)])
+    pos2 = np.concatenate([pos[perm], rng.uniform(3, 4, (50, 2))])
+    gid2 = np.concatenate([gid[perm], 1000 + np.arange(50)])
+    ptr2, idx2 = build_neighbour_list(pos2, gid2, 300, 0.13)
+    where = np.argsort(perm[:300])
     for i in range(300):
         r = np.sqrt(((pos - pos[i]) ** 2).sum(axis=1))
         expect = set(np.nonzero((r < 0.13) & (np.arange(400) != i))[0])
         got = idx[ptr[i]:ptr[i + 1]]
         assert set(got) == expect
-        assert np.all(np.diff(gid[got]) > 0)
+        k = where[i]
+        assert np.array_equal(gid[got], gid2[idx2[ptr2[k]:ptr2[k + 1]]])

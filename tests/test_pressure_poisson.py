@@ -62,3 +62,117 @@ def test_cg_boomeramg_solves_in_few_iterations():
     err = np.abs(x - direct).max() / np.abs(direct).max()
     print(f"CG+BoomerAMG: {its} iterations, relative error vs dense solve {err:.1e}")
     assert its <= 15 and err < 1e-8
+
+
+def _chain_system(n_loc, comm):
+    """This rank's rows of a 1D chain -P_{i-1} + 2.01 P_i - P_{i+1} (SPD), global columns."""
+    from petsc4py import PETSc
+
+    off = comm.exscan(n_loc) or 0
+    n_glob = comm.allreduce(n_loc)
+    rows = np.arange(off, off + n_loc)
+    cols = np.stack([rows - 1, rows, rows + 1], axis=1)
+    vals = np.tile([-1.0, 2.01, -1.0], (n_loc, 1))
+    ok = (cols >= 0) & (cols < n_glob)
+    indptr = np.concatenate([[0], np.cumsum(ok.sum(axis=1))])
+    return (indptr.astype(PETSc.IntType), cols[ok].astype(PETSc.IntType), vals[ok]), off, n_glob
+
+
+def _chain_dense(n_glob):
+    return 2.01 * np.eye(n_glob) - np.eye(n_glob, k=1) - np.eye(n_glob, k=-1)
+
+
+def _gamg_solves_changing_sizes(comm):
+    solver = PressureSolver(comm, (("pc_type", "gamg"),), rtol=1e-10)
+    sizes = [100, 100, 103, 97, 97, 120]
+    for k, n_loc in enumerate(sizes):
+        # the last rank's row count changes alone on odd steps: every rank must still renew its KSP
+        if comm.rank != comm.size - 1 and k % 2:
+            n_loc = sizes[k - 1]
+        csr, off, n_glob = _chain_system(n_loc, comm)
+        rhs_glob = np.sin(np.arange(n_glob) * 0.1) + 1.0
+        x, its, res = solver.solve(*csr, rhs_glob[off:off + n_loc], np.zeros(n_loc))
+        direct = np.linalg.solve(_chain_dense(n_glob), rhs_glob)[off:off + n_loc]
+        assert solver.ksp.getPC().getType() == "gamg"
+        assert solver.ksp.getTolerances()[0] == pytest.approx(1e-10)
+        assert np.abs(x - direct).max() < 1e-7 * np.abs(direct).max()
+    builds = solver.ksp_builds
+    solver.destroy()
+    return builds
+
+
+def test_gamg_survives_a_change_of_the_row_count():
+    """A set-up GAMG refuses a new local size after KSPReset; the solver renews the KSP instead."""
+    assert _gamg_solves_changing_sizes(MPI.COMM_SELF) >= 4
+
+
+@pytest.mark.mpi(min_size=2)
+def test_gamg_survives_a_change_of_the_row_count_on_2_ranks():
+    assert _gamg_solves_changing_sizes(MPI.COMM_WORLD) >= 4
+
+
+def _gamg_dam_break(comm, steps):
+    from mpsmpi.scene import load_scene
+    from mpsmpi.stepper import Simulation
+
+    sc = load_scene("jobs/dam_break.toml", {"l0": 0.008, "pressure.petsc_options": {"pc_type": "gamg"}})
+    sim = Simulation(sc, comm)
+    for _ in range(steps):
+        sim.step()
+    assert sim.ppe.ksp.getPC().getType() == "gamg"
+    builds = sim.ppe.ksp_builds
+    p = sim.parts.pressure
+    sim.ppe.destroy()
+    return builds, comm.allreduce(float(p.max()), op=MPI.MAX)
+
+
+def test_dam_break_runs_with_gamg():
+    builds, pmax = _gamg_dam_break(MPI.COMM_SELF, 100)
+    # the row count changed during the run (else the test would not exercise the renewal)
+    assert builds > 1
+    # hydrostatic scale of the column: rho g h = 1000 * 9.81 * 0.141 = 1.4 kPa
+    assert 500 < pmax < 5000
+
+
+@pytest.mark.mpi(min_size=2)
+def test_dam_break_runs_with_gamg_on_2_ranks():
+    builds, pmax = _gamg_dam_break(MPI.COMM_WORLD, 100)
+    assert builds > 1
+    assert 500 < pmax < 5000
+
+
+def _refill_matches_fresh_solver(comm):
+    """Same rows and columns, new values: the kept matrix is refilled in place and
+    the preconditioner set up again, so the result equals a fresh solver's."""
+    kept = PressureSolver(comm, rtol=1e-10)
+    n_loc = 150
+    (indptr, cols, vals), off, n_glob = _chain_system(n_loc, comm)
+    rhs = np.cos(np.arange(off, off + n_loc) * 0.05)
+    results = []
+    diag = cols == np.repeat(np.arange(off, off + n_loc), np.diff(indptr))
+    # not proportional to each other (CG is blind to a scaled preconditioner)
+    for shift in (0.2, 0.001, 1.5):
+        v = vals + diag * shift
+        x, its, _ = kept.solve(indptr.copy(), cols.copy(), v, rhs, np.zeros(n_loc))
+        fresh = PressureSolver(comm, rtol=1e-10)
+        x2, its2, _ = fresh.solve(indptr.copy(), cols.copy(), v.copy(), rhs, np.zeros(n_loc))
+        fresh.destroy()
+        results.append((np.abs(x - x2).max() / np.abs(x2).max(), its, its2))
+    reuses = kept.pattern_reuses
+    kept.destroy()
+    return reuses, results
+
+
+def test_unchanged_pattern_refills_the_matrix():
+    reuses, results = _refill_matches_fresh_solver(MPI.COMM_SELF)
+    assert reuses == 2
+    for err, its, its2 in results:
+        assert err < 1e-13 and its == its2
+
+
+@pytest.mark.mpi(min_size=2)
+def test_unchanged_pattern_refills_the_matrix_on_2_ranks():
+    reuses, results = _refill_matches_fresh_solver(MPI.COMM_WORLD)
+    assert reuses == 2
+    for err, its, its2 in results:
+        assert err < 1e-13 and its == its2

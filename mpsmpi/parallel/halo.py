@@ -16,14 +16,29 @@ from .slabs import owner_of
 
 
 def migrate(comm, parts: Particles, edges) -> Particles:
-    """Send every owned particle to the rank whose slab holds it; keeps order by gid."""
+    """Send every owned particle to the rank whose slab holds it; keeps order by gid.
+
+    Only the particles that leave the slab travel (one Alltoallv sized to
+    them); those that stay keep their rows, and the few arrivals are merged
+    into the gid order.
+    """
     if comm.Get_size() == 1:
         return parts
+    rank = comm.Get_rank()
     dest = owner_of(edges, parts.pos[:, 0])
-    order = np.argsort(dest, kind="stable")
-    counts = np.bincount(dest, minlength=comm.Get_size())
+    leave = np.nonzero(dest != rank)[0]
+    order = leave[np.argsort(dest[leave], kind="stable")]
+    counts = np.bincount(dest[leave], minlength=comm.Get_size())
     rows, _ = alltoallv_rows(comm, parts.pack(order), counts)
-    return Particles.unpack(rows, parts.dim).sorted_by_gid()
+    if len(leave) == 0 and len(rows) == 0:
+        return parts
+    stay = parts.take(dest == rank) if len(leave) else parts
+    if len(rows) == 0:
+        return stay
+    arrived = Particles.unpack(rows, parts.dim)
+    merged = Particles(*(np.concatenate([getattr(stay, k), getattr(arrived, k)])
+                         for k in ("pos", "vel", "pressure", "kind", "gid", "normal")))
+    return merged.sorted_by_gid()
 
 
 class HaloPlan:

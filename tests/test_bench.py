@@ -1,0 +1,55 @@
+"""make bench: one case measured in-process, and the summary records (scaling, growth, overhead, targets)."""
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from mpsmpi import bench
+
+
+def test_measure_case_reports_step_floor_and_memory():
+    rec = bench.measure_case(MPI.COMM_SELF, "tiny", "jobs/dam_break.toml", {"l0": 0.008}, (), steps=3, warmup=1,
+                             floor_reps=1)
+    for key in ("case", "particles", "ranks", "steps", "us_per_particle_step", "ppe_floor_us_per_particle",
+                "ratio_to_floor", "ppe_iterations_mean", "stage_ms", "bytes_per_particle"):
+        assert key in rec, key
+    assert rec["ranks"] == 1 and rec["steps"] == 3 and rec["particles"] > 500
+    # the floor is only the solve: it is cheaper than the whole step that contains it
+    assert 0 < rec["ppe_floor_ms"] and rec["ratio_to_floor"] > 1
+    assert rec["stage_ms"]["ppe_solve"] > 0 and rec["stage_ms"]["neighbour"] > 0
+    assert 1 <= rec["floor_iterations_mean"] <= 50
+    assert rec["rss_total_bytes_per_particle"] >= rec["bytes_per_particle"]
+
+
+def test_scene_without_a_table_has_no_such_effect():
+    with_st = bench.build_scene("jobs/droplet_oscillation.toml", {"l0": 1e-4}, ())
+    without = bench.build_scene("jobs/droplet_oscillation.toml", {"l0": 1e-4}, ("surface_tension",))
+    assert with_st.surface_tension is not None and without.surface_tension is None
+    assert with_st.l0 == without.l0 == 1e-4
+
+
+def _case(case, n, ranks, step_ms, floor_ms):
+    return {"record": "case", "case": case, "particles": n, "ranks": ranks, "step_ms": step_ms,
+            "us_per_particle_step": step_ms * 1e3 / n, "ppe_floor_ms": floor_ms,
+            "ratio_to_floor": step_ms / floor_ms, "ppe_floor_us_per_particle": floor_ms * 1e3 / n,
+            "ppe_iterations_mean": 6.0, "bytes_per_particle": 1000.0,
+            "stage_ms": {"ppe_solve": 0.8 * floor_ms, "neighbour": 0.1 * step_ms}}
+
+
+def test_summary_scaling_growth_overhead_and_targets():
+    recs = [_case("dam_break_1e4", 10_000, 1, 40.0, 10.0), _case("dam_break_1e4", 10_000, 2, 25.0, 7.0),
+            _case("dam_break_1e5", 100_000, 1, 500.0, 250.0), _case("dam_break_1e5", 100_000, 2, 270.0, 150.0),
+            _case("droplet_1e5", 100_000, 2, 200.0, 100.0), _case("droplet_csf_1e5", 100_000, 2, 280.0, 100.0)]
+    out = {(r["record"], r.get("case"), str(r.get("ranks"))): r for r in bench.summarise(recs, 2)}
+    sc = out[("scaling", "dam_break_1e5", "[1, 2]")]
+    assert sc["efficiency"] == pytest.approx(500 / 270 / 2)
+    assert sc["floor_efficiency"] == pytest.approx(250 / 150 / 2)
+    gr = out[("growth", None, "1")]
+    assert gr["ratio"] == pytest.approx((500 / 100_000) / (40 / 10_000))
+    ov = out[("overhead", "droplet_csf_1e5", "2")]
+    assert ov["added_cost"] == pytest.approx(0.4)
+    targets = {t["what"]: t for t in out[("targets", None, "None")]["targets"]}
+    assert targets["step / PPE floor, dam_break_1e5, np 2"]["met"] is True       # 1.8 <= 2
+    assert targets["efficiency 1 -> 2 ranks, dam_break_1e5"]["met"] is True      # 0.93 >= 0.85
+    assert targets["per-particle-step growth dam_break_1e4 -> dam_break_1e5, np 1"]["met"] is True  # 1.25
+    assert targets["added cost droplet_csf_1e5 vs droplet_1e5, np 2"]["met"] is False  # 0.40 > 0.30
+    assert "efficiency" in bench.format_table(recs + bench.summarise(recs, 2))

@@ -1,0 +1,71 @@
+"""The performance paths of issue 6 give the same results as the plain ones:
+neighbour lists with a short capacity guess (clustered particles), the inner
+sub-list, and the PPE assembly when its first buffer guess is too small."""
+import numpy as np
+
+from mpsmpi.kernels import DUMMY, FLUID
+from mpsmpi.kernels.neighbours import build_neighbour_list
+from mpsmpi.pressure_poisson import assemble_csr
+
+
+def _brute(pos, i, radius):
+    r = np.sqrt(((pos - pos[i]) ** 2).sum(axis=1))
+    return set(np.nonzero((r < radius) & (np.arange(len(pos)) != i))[0])
+
+
+def _clustered(rng, d=2):
+    # a sparse background and a dense blob: the density guess of the list capacity is far too low
+    return np.concatenate([rng.uniform(0, 1, (1500, d)), rng.uniform(0.5, 0.52, (600, d))])
+
+
+def test_list_is_complete_when_the_capacity_guess_is_short():
+    rng = np.random.default_rng(4)
+    for d in (2, 3):
+        pos = _clustered(rng, d)
+        gid = rng.permutation(len(pos))
+        ptr, idx, ptr_in, idx_in = build_neighbour_list(pos, gid, 1900, 0.06, inner=0.03)
+        for i in range(0, 1900, 23):
+            got = idx[ptr[i]:ptr[i + 1]]
+            assert set(got) == _brute(pos, i, 0.06) and len(got) == len(set(got))
+            # the inner list is the full list's entries within the inner radius, in the same order
+            r = np.sqrt(((pos[got] - pos[i]) ** 2).sum(axis=1))
+            assert np.array_equal(idx_in[ptr_in[i]:ptr_in[i + 1]], got[r < 0.03])
+
+
+def _dense(indptr, cols, vals, n):
+    a = np.zeros((n, n))
+    for r in range(n):
+        a[r, cols[indptr[r]:indptr[r + 1]]] = vals[indptr[r]:indptr[r + 1]]
+    return a
+
+
+def test_assembly_with_a_second_pass_equals_the_plain_sum():
+    rng = np.random.default_rng(5)
+    pos = _clustered(rng)
+    n = len(pos)
+    kind = np.full(n, FLUID, np.int8)
+    kind[rng.random(n) < 0.03] = DUMMY
+    row_of = np.full(n, -1, np.int64)
+    sel = (kind != DUMMY) & (rng.random(n) < 0.97)
+    row_of[sel] = np.arange(sel.sum())
+    re, coef = 0.05, 2.0
+    ptr, idx = build_neighbour_list(pos, np.arange(n), n, 0.06)
+    indptr, cols, vals = assemble_csr(pos, kind, row_of, ptr, idx, re, coef, 0.5, np.int64)
+    # in the blob each row has nearly every list entry within re: more than the 0.8 guess
+    assert indptr[-1] > 0.8 * len(idx)
+    assert len(cols) == indptr[-1] and all(np.all(np.diff(cols[indptr[r]:indptr[r + 1]]) > 0)
+                                           for r in range(len(indptr) - 1))
+    m = int(sel.sum())
+    expect = np.zeros((m, m))
+    for i in np.nonzero(sel)[0]:
+        ri = row_of[i]
+        expect[ri, ri] += 0.5
+        for j in idx[ptr[i]:ptr[i + 1]]:
+            rij = np.linalg.norm(pos[j] - pos[i])
+            if kind[j] == DUMMY or not 0 < rij < re:
+                continue
+            w = re / rij - 1
+            expect[ri, ri] += coef * w
+            if row_of[j] >= 0:
+                expect[ri, row_of[j]] -= coef * w
+    assert np.allclose(_dense(indptr, cols, vals, m), expect, rtol=1e-12, atol=1e-12 * np.abs(expect).max())
