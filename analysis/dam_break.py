@@ -6,7 +6,9 @@ Fig. 3, column height = sqrt(2) x width ``a``.  Dimensionless variables:
     T = t sqrt(2 g / a)        Z = z / a
 
 with ``z`` the front position measured from the back wall (``Z = 1`` at T = 0).
-Units: t in s, lengths in m, g in m/s^2.
+The same comparison serves 2D and 3D runs: the front runs along x (axis 0)
+whatever the dimension (in 3D the column spans the tank's depth y, the floor
+is normal to z). Units: t in s, lengths in m, g in m/s^2.
 """
 from __future__ import annotations
 
@@ -16,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["REFERENCE_FILE", "reference_path", "load_martin_moyce", "front_error", "max_front_error"]
+__all__ = ["REFERENCE_FILE", "reference_path", "load_martin_moyce", "surge_front", "front_error",
+           "max_front_error"]
 
 REFERENCE_FILE = "martin_moyce_1952.csv"
 ENV_DIR = "MPSMPI_REFERENCE_DIR"
@@ -56,6 +59,19 @@ def load_martin_moyce(path=None):
         arr = np.array(sorted(pts))
         out[name] = (arr[:, 0], arr[:, 1])
     return out
+
+
+def surge_front(positions, l0, axis=0):
+    """Front position (m) of one frame: the foremost particle centre along ``axis``
+    plus half a spacing (its leading edge). ``positions`` (n, d), d = 2 or 3;
+    NaN rows are ignored."""
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise ValueError(f"positions must have shape (n, 2) or (n, 3), got {p.shape}")
+    x = p[np.all(np.isfinite(p), axis=1), axis]
+    if x.size == 0:
+        raise ValueError("no finite particle position")
+    return float(x.max() + 0.5 * l0)
 
 
 def front_error(t, front_x, a, g, x0=0.0, t_max_dimless=3.0, series=None, reference=None):

@@ -54,20 +54,53 @@ def fluid_particles(f: Fluid, l0: float):
 
 
 def mode_velocity(pos, center, radius, mode, amplitude):
-    """Potential flow of surface mode n about ``center`` (2D; 3D: axisymmetric about z... in x-y plane).
+    """Potential flow that starts surface mode n of a drop of radius R about ``center`` (m/s).
 
-    phi = (U R / n) (r/R)^n cos(n theta)  =>  u = grad phi, |u_r| = U at r = R.
-    For n = 2: u = U/R (x, -y). Units: m/s.
+    2D (Lamb 1932, the cylinder analogue of sec. 275): ``phi = (U R / n) (r/R)^n cos(n theta)``,
+    theta from the x axis; for n = 2, u = U/R (x, -y).
+
+    3D (Lamb 1932, sec. 275, axisymmetric mode): ``phi = (U R / n) (r/R)^n P_n(cos theta)``
+    with theta measured from the **x axis** (the drop is stretched along x at t = 0,
+    as in 2D, so the stepper's deformation (Ixx - Iyy)/(Ixx + Iyy) reads the mode);
+    for n = 2, u = U/R (x, -y/2, -z/2).
+
+    Both are harmonic (div u = 0) and give the radial speed u_r = U at the pole
+    (r = R on the x axis). ``amplitude`` = U in m/s, ``radius`` R in m.
     """
-    x = pos[:, 0] - center[0]
-    y = pos[:, 1] - center[1]
-    z = (x + 1j * y) / radius
-    # d/dx of Re(z^n) R/n = Re(z^(n-1)); d/dy = -Im(z^(n-1))
-    zn1 = z ** (mode - 1)
-    vel = np.zeros_like(pos)
-    vel[:, 0] = amplitude * zn1.real
-    vel[:, 1] = -amplitude * zn1.imag
-    return vel
+    xi = (np.asarray(pos, float) - np.asarray(center, float)) / radius
+    vel = np.zeros_like(xi)
+    if xi.shape[1] == 2:
+        z = xi[:, 0] + 1j * xi[:, 1]
+        # d/dx of Re(z^n) R/n = Re(z^(n-1)); d/dy = -Im(z^(n-1))
+        zn1 = z ** (mode - 1)
+        vel[:, 0] = amplitude * zn1.real
+        vel[:, 1] = -amplitude * zn1.imag
+        return vel
+    _, grad = solid_harmonic(xi, mode)
+    return amplitude / mode * grad
+
+
+def solid_harmonic(xi, n):
+    """Axisymmetric solid harmonic ``S_n = r^n P_n(x/r)`` about the x axis and its gradient.
+
+    Legendre's recurrence multiplied by r^(n+1):
+    ``(k+1) S_{k+1} = (2k+1) x S_k - k r^2 S_{k-1}``, S_0 = 1, S_1 = x, differentiated
+    term by term for the gradient. ``xi`` (m, 3) dimensionless; returns (S_n (m,), grad (m, 3)).
+    """
+    x = xi[:, 0]
+    r2 = (xi ** 2).sum(axis=1)
+    ex = np.zeros_like(xi)
+    ex[:, 0] = 1.0
+    s_prev, g_prev = np.ones_like(x), np.zeros_like(xi)
+    s, g = x.copy(), ex.copy()
+    if n == 0:
+        return s_prev, g_prev
+    for k in range(1, n):
+        s_next = ((2 * k + 1) * x * s - k * r2 * s_prev) / (k + 1)
+        g_next = ((2 * k + 1) * (ex * s[:, None] + x[:, None] * g)
+                  - k * (2 * xi * s_prev[:, None] + r2[:, None] * g_prev)) / (k + 1)
+        s_prev, g_prev, s, g = s, g, s_next, g_next
+    return s, g
 
 
 def wall_particles(w: Wall, l0: float, dim: int):

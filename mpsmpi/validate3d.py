@@ -1,0 +1,253 @@
+"""3D validation cases of ``make validate`` (issue 7): the same records as
+:mod:`mpsmpi.validate`, into the same ``results/validation/summary.json``.
+
+Cases (scenes under ``jobs/3d/``, all small: R/l0 = 10 drops of ~4200 particles)
+
+* ``hydrostatic_3d``: bottom pressure of a still tank vs ``rho g H`` (5 %);
+* ``dam_break_3d``: surge front vs Martin & Moyce (1952), every point with T <= 3 (10 %);
+* ``laplace_sphere_3d[model=...]``: pressure inside a sphere vs ``2 sigma / R`` (5 %);
+* ``droplet_oscillation_3d[model=...]``: mode-2 period vs Lamb,
+  ``omega^2 = n (n-1)(n+2) sigma / (rho R^3)``, with the viscous correction (5 %);
+  the damping rate and the x-mirror error are reported;
+* ``sessile_drop_3d[theta0=...,model=...]``: equilibrium contact angle of a
+  sessile drop from a sphere fit of its surface particles vs theta_0 (5 deg).
+
+``python -m mpsmpi.validate --only droplet_oscillation_3d`` runs one of them;
+``python -m mpsmpi.validate3d`` runs the 3D cases only.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from .launch import run_scene
+
+G = 9.81
+MODELS = ("csf", "potential")
+
+
+def _helpers():
+    # late import: mpsmpi.validate imports this module's CASES at its end
+    from . import validate as V
+
+    return V
+
+
+def _surface_flags(pos_fluid, pos_wall, kind_wall, l0, d):
+    """Free-surface flags (PND < 0.97 n0 at re = 2.1 l0) of a frame's fluid particles."""
+    from .kernels.neighbours import build_neighbour_list
+    from .kernels.operators import lattice_constants, number_density
+
+    allpos = np.concatenate([pos_fluid, pos_wall])
+    kind = np.concatenate([np.zeros(len(pos_fluid), np.int8), kind_wall.astype(np.int8)])
+    ptr, idx = build_neighbour_list(allpos, np.arange(len(allpos)), len(pos_fluid), 2.2 * l0)
+    pnd = np.zeros(len(pos_fluid))
+    number_density(allpos, kind, ptr, idx, 2.1 * l0, np.array([True, True, True]), pnd)
+    return pnd < 0.97 * lattice_constants(d, 2.1)[0]
+
+
+def hydrostatic_3d(np_, quick=False):
+    """Bottom pressure of the 3D tank vs rho g H, averaged over the last 0.1 s."""
+    from analysis.hydrostatic import bottom_pressure
+    from .output import open_frames
+    from .scene import load_scene
+
+    V = _helpers()
+    scene = "jobs/3d/hydrostatic.toml"
+    out = V.OUT / "hydrostatic_3d.h5"
+    print("  hydrostatic_3d: running", scene, flush=True)
+    rc, _, err = run_scene(scene, out, np_, extra=["--overwrite"])
+    if rc:
+        return [V._failed("hydrostatic_3d", "bottom pressure", err)]
+    sc = load_scene(scene)
+    fr = open_frames(out)
+    f0 = sc.fluids[0]
+    H = f0.hi[2] - f0.lo[2]
+    late = fr.time.values >= sc.time.t_end - 0.1 - 1e-9
+    res = [bottom_pressure(fr.position.values[k], fr.pressure.values[k], f0.lo[2], sc.l0, sc.material.density, G, H)
+           for k in np.nonzero(late)[0]]
+    p = float(np.mean([r["p_bottom"] for r in res]))
+    ref = res[0]["p_ref"]
+    noise = float(np.mean([r["field_noise"] for r in res]))
+    info = V._run_info(out)
+    return [V.record("hydrostatic_3d", "bottom pressure (Pa), mean over the last 0.1 s", ref, p, (p - ref) / ref,
+                     0.05, info),
+            V.record("hydrostatic_3d", "pressure noise std(P - rho g (H - z)) / (rho g H)", 0.0, noise, noise, None,
+                     info)]
+
+
+def dam_break_3d(np_, quick=False):
+    """3D surge front vs Martin & Moyce (1952), every reference point with T <= 3."""
+    from analysis.dam_break import front_error
+    from .output import open_diagnostics
+    from .scene import load_scene
+
+    V = _helpers()
+    scene = "jobs/3d/dam_break.toml"
+    out = V.OUT / "dam_break_3d.h5"
+    print("  dam_break_3d: running", scene, flush=True)
+    rc, _, err = run_scene(scene, out, np_, extra=["--overwrite"])
+    if rc:
+        return [V._failed("dam_break_3d", "front position", err)]
+    sc = load_scene(scene)
+    f0 = sc.fluids[0]
+    a = f0.hi[0] - f0.lo[0]
+    d = open_diagnostics(out)
+    # the front edge of the foremost particle is half a spacing ahead of its centre
+    recs = front_error(d.time.values, d.x_max.values + 0.5 * sc.l0, a, G, x0=f0.lo[0])
+    info = V._run_info(out)
+    return [V.record(f"dam_break_3d[series={r['series']},T={r['T']:.3f}]", "front Z = z/a", r["Z_ref"], r["Z_sim"],
+                     r["rel_error"], 0.10, info) for r in recs]
+
+
+def laplace_jump(positions, pressure, radius, inner=0.5):
+    """Mean pressure (Pa) of the particles within ``inner * radius`` of the centroid."""
+    x = np.asarray(positions, float)
+    r = np.linalg.norm(x - x.mean(axis=0), axis=1)
+    return float(np.asarray(pressure, float)[r < inner * radius].mean())
+
+
+def laplace_sphere_3d(np_, quick=False):
+    """Pressure inside a sphere vs the Young-Laplace jump 2 sigma / R, per model."""
+    from .lattice_sums import potential_coefficient, potential_flat_pressure
+    from .output import open_frames
+    from .scene import load_scene
+
+    V = _helpers()
+    scene = "jobs/3d/laplace_sphere.toml"
+    records = []
+    for model in MODELS:
+        case = f"laplace_sphere_3d[model={model}]"
+        out = V.OUT / f"laplace_sphere_3d_{model}.h5"
+        over = {"surface_tension.model": model}
+        print(f"  {case}: running {scene}", flush=True)
+        rc, _, err = run_scene(scene, out, np_, over, extra=["--overwrite"])
+        if rc:
+            records.append(V._failed(case, "Laplace pressure jump (Pa)", err))
+            continue
+        sc = load_scene(scene, over)
+        R = sc.fluids[0].semi_axes[0]
+        sigma = sc.surface_tension.sigma
+        fr = open_frames(out)
+        last = range(max(0, len(fr.time) - 3), len(fr.time))
+        p_in = float(np.mean([laplace_jump(fr.position.values[k], fr.pressure.values[k], R) for k in last]))
+        if model == "potential":
+            C = potential_coefficient(sigma, sc.l0, sc.surface_tension.rs * sc.l0, 3)
+            p_in -= potential_flat_pressure(3, sc.surface_tension.rs, C, sc.l0)
+        ref = 2 * sigma / R
+        records.append(V.record(case, "Laplace jump (Pa) 2 sigma/R, inner half radius, last 3 frames", ref, p_in,
+                                (p_in - ref) / ref, 0.05, V._run_info(out)))
+    return records
+
+
+def oscillation_reference(sc):
+    """(T_ref, damping_ref): Lamb's 3D mode-n period with the viscous correction (s, 1/s)."""
+    from analysis.oscillation import damped_period, lamb_period_3d, viscous_damping_3d
+
+    f0 = sc.fluids[0]
+    R = float(np.mean(f0.semi_axes))
+    n = f0.velocity_field.mode
+    T0 = lamb_period_3d(sc.surface_tension.sigma, sc.material.density, R, n)
+    gamma = viscous_damping_3d(sc.viscosity.nu, R, n) if sc.viscosity is not None else 0.0
+    return damped_period(T0, gamma), gamma
+
+
+def droplet_oscillation_3d(np_, quick=False):
+    """3D mode-2 period and damping vs Lamb, and the x-mirror error, per model."""
+    from analysis.oscillation import fit_damped_oscillation
+    from analysis.symmetry import mirror_error
+    from .output import open_diagnostics, open_frames
+    from .scene import load_scene
+
+    V = _helpers()
+    scene = "jobs/3d/droplet_oscillation.toml"
+    records = []
+    for model in MODELS:
+        case = f"droplet_oscillation_3d[model={model}]"
+        out = V.OUT / f"droplet_oscillation_3d_{model}.h5"
+        over = {"surface_tension.model": model}
+        print(f"  {case}: running {scene}", flush=True)
+        rc, _, err = run_scene(scene, out, np_, over, extra=["--overwrite"])
+        sc = load_scene(scene, over)
+        T_ref, damping_ref = oscillation_reference(sc)
+        if rc:
+            records.append(V._failed(case, "mode-2 period (s)", err))
+            continue
+        info = V._run_info(out)
+        d = open_diagnostics(out)
+        try:
+            fit = fit_damped_oscillation(d.time.values, d.deformation.values)
+        except ValueError as e:
+            records.append(V._failed(case, "mode-2 period (s)", str(e)))
+            continue
+        records.append(V.record(case, "mode-2 period (s), Lamb 3D with viscous correction", T_ref, fit["period"],
+                                (fit["period"] - T_ref) / T_ref, 0.05, info))
+        records.append(V.record(case, "amplitude damping rate (1/s), (n-1)(2n+1)nu/R^2", damping_ref, fit["damping"],
+                                (fit["damping"] - damping_ref) / damping_ref, None, info))
+        fr = open_frames(out)
+        R = float(np.mean(sc.fluids[0].semi_axes))
+        k = int(np.argmin(np.abs(fr.time.values - 2 * T_ref)))
+        m = mirror_error(fr.position.values[0], fr.position.values[k], R)
+        records.append(V.record(case, f"x-mirror error / R at t = {float(fr.time[k]) * 1e3:.2f} ms", 0.0, m, m, None,
+                                info))
+    return records
+
+
+def sessile_angle(sc, out):
+    """Contact angle (deg) of the last frame of a 3D sessile-drop run (sphere fit)."""
+    from analysis.contact_angle import contact_angle_3d
+    from .output import open_frames
+
+    fr = open_frames(out)
+    wall = open_frames(out, group="wall")
+    x = fr.position.values[-1]
+    surf = _surface_flags(x, wall.position.values, wall.kind.values, sc.l0, 3)
+    z_wall = sc.walls[0].lo[2]
+    return contact_angle_3d(x[surf], z_wall, exclude_below=1.5 * sc.l0)
+
+
+def sessile_drop_3d(np_, quick=False):
+    """Equilibrium contact angle of a 3D sessile drop vs theta_0 = 60, 120 deg, per model."""
+    from .scene import load_scene
+
+    V = _helpers()
+    scene = "jobs/3d/sessile_drop.toml"
+    records = []
+    for model in MODELS:
+        for theta in (60, 120):
+            case = f"sessile_drop_3d[theta0={theta},model={model}]"
+            over = {"surface_tension.model": model, "wetting.contact_angle": float(theta)}
+            out = V.OUT / f"sessile_drop_3d_{model}_{theta}.h5"
+            print(f"  {case}: running {scene}", flush=True)
+            rc, _, err = run_scene(scene, out, np_, over, extra=["--overwrite"])
+            if rc:
+                records.append(V._failed(case, "equilibrium contact angle (deg)", err))
+                continue
+            sc = load_scene(scene, over)
+            try:
+                res = sessile_angle(sc, out)
+            except ValueError as e:
+                records.append(V._failed(case, "equilibrium contact angle (deg)", str(e)))
+                continue
+            records.append(V.record(case, "equilibrium contact angle (deg), sphere fit", theta, res["angle_deg"],
+                                    res["angle_deg"] - theta, 5.0, V._run_info(out)))
+    return records
+
+
+CASES = {"hydrostatic_3d": hydrostatic_3d, "dam_break_3d": dam_break_3d, "laplace_sphere_3d": laplace_sphere_3d,
+         "droplet_oscillation_3d": droplet_oscillation_3d, "sessile_drop_3d": sessile_drop_3d}
+
+
+def main(argv=None):
+    """``python -m mpsmpi.validate3d [--np N] [--only CASE ...]``: the 3D cases only."""
+    V = _helpers()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--only" not in argv:
+        argv += ["--only", *CASES]
+    return V.main(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""3D runs (serial, short) and the analysis functions on 3D data: output
+(H5MD + XDMF sidecar with XYZ geometry, ``mpsmpi info``), hydrostatic
+pressure, dam-break front, oscillation measures, mirror symmetry, sphere fit
+and contact angle (issue 7, steps 2-3). Each test < 60 s on 2 cores."""
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from analysis.contact_angle import contact_angle_3d, fit_sphere
+from analysis.dam_break import front_error, surge_front
+from analysis.hydrostatic import bottom_pressure
+from analysis.oscillation import aspect_signal, deformation, extents
+from analysis.symmetry import mirror_error
+from mpsmpi.output import open_diagnostics, open_frames
+from mpsmpi.runner import run
+from mpsmpi.scene import load_scene
+
+
+@pytest.fixture(scope="module")
+def hydro3d(tmp_path_factory):
+    """A coarse 3D hydrostatic tank (l0 = 1 cm, ~4000 particles) run for 0.1 s."""
+    sc = load_scene("jobs/3d/hydrostatic.toml", {"l0": 0.01, "time.t_end": 0.1, "output.every": 0.02})
+    path = tmp_path_factory.mktemp("h3") / "hydrostatic_3d.h5"
+    _, out = run(sc, path, MPI.COMM_SELF, progress=False)
+    return sc, out
+
+
+def test_3d_run_writes_xyz_frames_and_an_xdmf_sidecar(hydro3d):
+    sc, out = hydro3d
+    fr = open_frames(out)
+    assert fr.position.shape[-1] == 3 and fr.velocity.shape[-1] == 3
+    n = fr.position.shape[1]
+    assert n == 10 * 5 * 10
+    root = ET.parse(str(out).replace(".h5", ".xdmf")).getroot()
+    grids = root.findall(".//Grid[@GridType='Uniform']")
+    assert len(grids) == len(fr.time)
+    for g in grids:
+        geo = g.find("Geometry")
+        assert geo.get("GeometryType") == "XYZ"
+        assert geo.find("DataItem").get("Dimensions") == f"1 {n} 3"
+        vel = g.find("Attribute[@Name='velocity']/DataItem")
+        assert vel.get("Dimensions") == f"1 {n} 3"
+    d = open_diagnostics(out)
+    for k in ("z_max", "z_min", "centroid_z", "inertia_zz"):
+        assert k in d and np.all(np.isfinite(d[k].values))
+
+
+def test_mpsmpi_info_describes_a_3d_run(hydro3d):
+    _, out = hydro3d
+    r = subprocess.run([sys.executable, "-m", "mpsmpi", "info", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "dim 3" in r.stdout and "fluid 500" in r.stdout
+
+
+def test_3d_hydrostatic_tank_stays_still_and_builds_rho_g_h(hydro3d):
+    sc, out = hydro3d
+    fr = open_frames(out)
+    d = open_diagnostics(out)
+    H = sc.fluids[0].hi[2]
+    res = bottom_pressure(fr.position.values[-1], fr.pressure.values[-1], 0.0, sc.l0, 1000.0, 9.81, H)
+    print(f"\n3D tank l0 = {sc.l0}: bottom pressure {res['p_bottom']:.1f} Pa vs {res['p_ref']:.1f} Pa "
+          f"({res['rel_error']:+.2%}), max speed {float(d.max_speed[-1]):.3g} m/s")
+    # a coarse tank (H = 10 l0) after 0.1 s: within 10 %; the 5 % target is the validate case at l0 = 5 mm
+    assert abs(res["rel_error"]) < 0.10
+    assert float(d.max_speed.max()) < 0.1
+    assert abs(float(d.centroid_z[-1]) - float(d.centroid_z[0])) < 0.2 * sc.l0
+
+
+def test_3d_dam_break_front_from_frames_and_diagnostics(tmp_path):
+    sc = load_scene("jobs/3d/dam_break.toml", {"l0": 0.0125, "time.t_end": 0.06, "output.every": 0.02})
+    _, out = run(sc, tmp_path / "db3.h5", MPI.COMM_SELF, progress=False)
+    d = open_diagnostics(out)
+    fr = open_frames(out)
+    for k, t in enumerate(fr.time.values):
+        j = int(np.argmin(np.abs(d.time.values - t)))
+        if abs(d.time.values[j] - t) < 1e-12:
+            assert surge_front(fr.position.values[k], sc.l0) == pytest.approx(d.x_max.values[j] + 0.5 * sc.l0)
+    recs = front_error(d.time.values, d.x_max.values + 0.5 * sc.l0, 0.1, 9.81)
+    inside = [r for r in recs if np.isfinite(r["rel_error"])]
+    print("\n3D dam break (l0 = a/8, T <= 1.1): " + ", ".join(f"T={r['T']:.2f}: {r['rel_error']:+.1%}" for r in inside))
+    assert inside, "the run reaches the first reference time"
+    # the front moves forward; the fluid stays between the side walls (y in 0..0.05)
+    assert d.x_max.values[-1] > d.x_max.values[0] + sc.l0
+    y = fr.position.values[-1][:, 1]
+    assert y.min() > 0.0 and y.max() < 0.05
+
+
+def test_shape_measures_on_3d_frames():
+    from mpsmpi.geometry import fluid_particles
+    from mpsmpi.scene import Fluid
+
+    f = Fluid(shape="ellipse", center=(0.0, 0.0, 0.0), semi_axes=(12.0, 10.0, 10.0))
+    p, _ = fluid_particles(f, 1.0)
+    ex = extents(p)
+    assert len(ex) == 3 and ex[0] > ex[1] == pytest.approx(ex[2])
+    assert aspect_signal(p) == pytest.approx(ex[0] - ex[1])
+    # axisymmetric prolate spheroid along x: deformation (Ixx - Iyy)/(Ixx + Iyy) ~ (a^2 - b^2)/(a^2 + b^2)
+    assert deformation(p) == pytest.approx((144 - 100) / 244, abs=0.02)
+    # mirror symmetric about every axis through the centre; a perturbed copy is not
+    for a in range(3):
+        assert mirror_error(p, p, 10.0, axis=a) < 1e-12
+    q = p.copy()
+    q[np.argmax(q[:, 0]), 1] += 0.3
+    assert mirror_error(p, q, 10.0, axis=0) == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize("theta", [30.0, 60.0, 90.0, 120.0, 150.0])
+def test_contact_angle_3d_of_a_spherical_cap(theta):
+    rng = np.random.default_rng(int(theta))
+    R, wall = 1.3e-3, 0.2e-3
+    zc = wall - R * math.cos(math.radians(theta))
+    u = rng.normal(size=(3000, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    pts = np.array([0.1e-3, -0.2e-3, zc]) + R * u
+    pts = pts[pts[:, 2] >= wall]
+    pts += rng.normal(scale=1e-6, size=pts.shape)
+    res = contact_angle_3d(pts, wall)
+    assert res["angle_deg"] == pytest.approx(theta, abs=0.3)
+    assert res["radius"] == pytest.approx(R, rel=1e-2)
+    assert res["base_radius"] == pytest.approx(R * math.sin(math.radians(theta)), rel=2e-2)
+    xc, yc, zc2, R2 = fit_sphere(pts)
+    assert (xc, yc) == pytest.approx((0.1e-3, -0.2e-3), abs=5e-6)
+
+
+def test_contact_angle_3d_rejects_bad_input():
+    with pytest.raises(ValueError, match="shape"):
+        contact_angle_3d(np.zeros((10, 2)), 0.0)
+    with pytest.raises(ValueError, match="at least 4"):
+        fit_sphere(np.zeros((3, 3)))
+
+
+def test_surge_front_in_2d_and_3d():
+    p2 = np.array([[0.0, 0.0], [0.3, 0.1], [np.nan, 0.0]])
+    p3 = np.array([[0.0, 0.0, 0.0], [0.3, 0.1, 0.2]])
+    assert surge_front(p2, 0.01) == pytest.approx(0.305)
+    assert surge_front(p3, 0.01) == pytest.approx(0.305)
+    with pytest.raises(ValueError):
+        surge_front(np.zeros((3, 4)), 0.01)

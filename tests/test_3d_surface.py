@@ -1,0 +1,143 @@
+"""3D surface tension on static lattices: the fitted total curvature of lattice
+spheres (2/R), flat planes (0), the colour normal, the count relation's 3D
+branch and the potential model's 3D constant (issue 7, step 3).
+
+Measured numbers are printed (run with ``-s``) and recorded in docs/3d.md.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from mpsmpi import lattice_sums as ls
+from mpsmpi.kernels import csf as K
+from mpsmpi.kernels.curvature_fit import colour_normal, fitted_curvature
+from mpsmpi.kernels.neighbours import build_neighbour_list
+from mpsmpi.kernels.operators import lattice_constants, number_density
+
+FLUID = np.array([True, False, False])
+BETA = 0.97
+FIT_RADIUS = 4.0      # l0, the SurfaceTension effect's default
+SMOOTHING = 4         # passes, the effect's default
+
+
+def _sphere(R, centre):
+    c = np.asarray(centre, float)
+    p = ls.lattice_offsets(3, int(R) + 3)
+    return p[np.linalg.norm(p - c, axis=1) <= R], c
+
+
+def _fit_pipeline(p, smoothing=SMOOTHING):
+    """The CSF 'fit' curvature of the SurfaceTension effect on one rank, l0 = 1:
+    surface test, colour normal, surface fit, smoothing over re_st."""
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, FIT_RADIUS * (1 + 1e-9))
+    pnd = np.zeros(n)
+    number_density(p, kind, ptr, idx, 2.1, FLUID, pnd)
+    surf = pnd < BETA * lattice_constants(3, 2.1)[0]
+    normal = np.zeros((n, 3))
+    colour_normal(p, kind, ptr, idx, 3.1, FLUID, surf, normal)
+    kappa = np.zeros(n)
+    fitted_curvature(p, ptr, idx, normal, surf, FIT_RADIUS, 2.0, np.zeros((n, 3, 3)), np.zeros(n, np.int64), kappa)
+    for _ in range(smoothing):
+        ks = np.zeros(n)
+        K.smooth_on_surface(p, ptr, idx, kappa, surf, 3.1, ks)
+        kappa = np.where(surf, ks, 0.0)
+    return surf, normal, kappa
+
+
+@pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (0.5, 0.5, 0.5), (0.3, 0.1, 0.6)])
+def test_fitted_total_curvature_of_a_lattice_sphere_is_2_over_R(centre):
+    R = 10
+    p, c = _sphere(R, centre)
+    surf, normal, kappa = _fit_pipeline(p)
+    kR = kappa[surf] * R
+    rad = p[surf] - c
+    rad /= np.linalg.norm(rad, axis=1)[:, None]
+    dot = (normal[surf] * rad).sum(axis=1)
+    print(f"\nsphere R/l0 = {R}, centre {centre}: {surf.sum()} surface particles, mean kappa R = {kR.mean():.3f} "
+          f"(target 2), std {kR.std():.3f}; normal . radial mean {dot.mean():.4f}, min {dot.min():.3f}")
+    assert abs(kR.mean() - 2.0) < 0.1                 # 5 %; measured 1.93-1.96
+    assert kR.std() < 0.2
+    assert dot.mean() > 0.99 and dot.min() > 0.9
+
+
+def test_fitted_curvature_of_3d_lattice_planes_is_zero():
+    for nv in [(0, 0, 1), (0, 1, 1), (1, 1, 1), (0.2, 0.5, 1.0)]:
+        nv = np.asarray(nv, float) / np.linalg.norm(nv)
+        p = ls.lattice_offsets(3, 14)
+        p = p[(p @ nv <= 0.3) & (p @ nv > -9)]
+        t1 = np.cross(nv, [1.0, 0, 0] if abs(nv[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(nv, t1)
+        p = p[(np.abs(p @ t1) < 11) & (np.abs(p @ t2) < 11)]
+        surf, normal, kappa = _fit_pipeline(p, smoothing=0)
+        win = surf & (np.abs(p @ t1) < 5) & (np.abs(p @ t2) < 5) & (p @ nv > -3)   # the top face only
+        print(f"\nplane n = {nv.round(3)}: mean kappa {kappa[win].mean():+.4f}/l0, std {kappa[win].std():.4f}")
+        assert abs(kappa[win].mean()) < 0.01         # 1/l0; a sphere of R = 10 l0 reads 0.2
+        assert (normal[win] @ nv).mean() > 0.99
+
+
+def test_count_curvature_3d_relation_on_a_sphere():
+    """The SPEC count relation in 3D, kappa = (4/re_st)(1 - n_st2/n0_st) (docstring of
+    kernels.csf), and the calibrated count curvature: both positive on a sphere;
+    the calibrated one within 10 % of 2/R (tests/test_surface_kernels.py has the
+    same at several R), Nomura's one reads 0.44 of it (csf.py docstring)."""
+    c3 = K.csf_constants(3)
+    assert c3.n0_st == 75 and c3.n_interior == 122
+    R = 10
+    p, c = _sphere(R, (0.3, 0.1, 0.6))
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, K.required_list_radius(3.1, 1.0) * (1 + 1e-9))
+    pnd = np.zeros(n)
+    number_density(p, kind, ptr, idx, 2.1, FLUID, pnd)
+    surf = pnd < BETA * lattice_constants(3, 2.1)[0]
+    cal = K.surface_curvature(p, kind, ptr, idx, surf, 1.0, c3)["kappa"][surf].mean() * R
+    nom = K.surface_curvature(p, kind, ptr, idx, surf, 1.0, c3, model="nomura")["kappa"][surf].mean() * R
+    print(f"\ncount curvature on a sphere R/l0 = {R}: calibrated kappa R = {cal:.3f}, Nomura {nom:.3f} (target 2)")
+    assert abs(cal - 2.0) < 0.2
+    assert 0.0 < nom < cal
+
+
+def test_potential_coefficient_3d_is_0_0756_sigma_over_l0():
+    C = ls.potential_coefficient(0.0728, 1e-4, 3.1e-4, 3)
+    assert C / (0.0728 / 1e-4) == pytest.approx(0.0756, rel=5e-4)
+    # C is J: C * S / l0^2 = 2 sigma, S the plane sum (m^3)
+    S = ls.potential_plane_sum(3, 3.1) * 1e-12
+    assert C * S / 1e-8 == pytest.approx(2 * 0.0728)
+
+
+def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure():
+    """The SurfaceTension effect on a static 3D lattice sphere sets P = sigma kappa
+    on the surface: mean 2 sigma / R within 5 %."""
+    from mpi4py import MPI
+
+    from mpsmpi.scene import parse_scene
+    from mpsmpi.stepper import Simulation, StepState
+    from mpsmpi.parallel.halo import HaloPlan
+
+    R, l0, sigma = 1e-3, 1e-4, 0.0728
+    sc = parse_scene({"name": "s", "dim": 3, "l0": l0,
+                      "domain": {"lo": [-2e-3] * 3, "hi": [2e-3] * 3}, "time": {"t_end": 1e-3, "dt_max": 1e-5},
+                      "surface_tension": {"model": "csf", "sigma": sigma},
+                      "fluid": [{"shape": "sphere", "center": [0.0, 0.0, 0.0], "radius": R}]})
+    sim = Simulation(sc, MPI.COMM_SELF)
+    try:
+        (eff,) = sim.effects
+        plan = HaloPlan(sim.comm, sim.edges, sim.parts.pos[:, 0], sim.r_list)
+        st = StepState(sim.parts, plan.gather(sim.parts), plan, 1e-5, sim.ctx)
+        st.ptr, st.idx = build_neighbour_list(st.pos, st.gid, st.n_own, sim.r_list)
+        pnd = np.zeros(st.n_own)
+        number_density(st.pos, st.kind, st.ptr, st.idx, sim.ctx.re_pnd, np.array([True] * 3), pnd)
+        surface = sim._surface_flags(st, pnd)
+        p_surf = np.zeros(st.n_own)
+        eff.surface_pressure(st, surface, p_surf)
+    finally:
+        sim.ppe.destroy()
+    jump = p_surf[surface].mean()
+    print(f"\n3D effect: mean surface pressure {jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa")
+    assert abs(jump - 2 * sigma / R) / (2 * sigma / R) < 0.05
+    assert np.all(p_surf[~surface] == 0)
+    assert math.isfinite(st.diag_sum["surface_energy"]) and st.diag_sum["surface_energy"] > 0
