@@ -77,7 +77,7 @@ def surface_points_from_frame(positions, is_surface):
     return p[np.all(np.isfinite(p), axis=1)]
 
 
-def contact_angle(surface_points, wall_y, side="both", exclude_below=None):
+def contact_angle(surface_points, wall_y, side="both", exclude_below=None, lower_fraction=None):
     """Contact angle [deg] of a sessile drop on the floor ``y = wall_y``, inside the liquid.
 
     Parameters
@@ -88,6 +88,13 @@ def contact_angle(surface_points, wall_y, side="both", exclude_below=None):
         right of the centre of a first all-point fit (to see an asymmetric drop).
     exclude_below : drop points with ``y - wall_y < exclude_below`` (e.g. ``l0``: the
         contact-line particles, disturbed by the wall) before fitting.
+    lower_fraction : keep only points with ``y - wall_y <= lower_fraction * H`` (``H`` the
+        height of the highest point above the wall): the circle of the part of the drop
+        next to the wall. Under gravity the cap is not a circle, and the all-point fit
+        reads an exact 2D Young-Laplace drop at Bond 0.13 1.7-7 deg below its wall
+        angle (30 / 90 / 150 -> 28.3 / 87.4 / 143.0); its lower half reads 29.1 / 88.6 /
+        145.2 (``tests/test_surface_tension.py``). On coarse particle drops (~10 points
+        per side) the lower half is noisier than the whole.
 
     Returns
     -------
@@ -99,6 +106,9 @@ def contact_angle(surface_points, wall_y, side="both", exclude_below=None):
     p = _points2d(surface_points)
     if exclude_below is not None:
         p = _points2d(p[p[:, 1] - wall_y >= exclude_below])
+    if lower_fraction is not None:
+        top = p[:, 1].max() - wall_y
+        p = _points2d(p[p[:, 1] - wall_y <= lower_fraction * top])
     if side not in ("both", "left", "right"):
         raise ValueError(f"side must be 'both', 'left' or 'right', got {side!r}")
     if side != "both":
@@ -118,3 +128,71 @@ def contact_angle(surface_points, wall_y, side="both", exclude_below=None):
         "rms_residual": float(np.sqrt(np.mean(residual**2))),
         "n_points": int(len(p)),
     }
+
+
+# ------------------------------------------------------------------------ 3D (issue 7)
+def fit_sphere(points, geometric=True):
+    """Least-squares sphere through 3D points; returns ``(xc, yc, zc, R)`` (m).
+
+    As :func:`fit_circle` one dimension up: Kasa's algebraic fit of
+    ``|p|^2 + D.p + F = 0``, refined by Gauss-Newton on ``|p - c| - R``.
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {p.shape}")
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if len(p) < 4:
+        raise ValueError(f"need at least 4 points to fit a sphere, got {len(p)}")
+    A = np.column_stack([p, np.ones(len(p))])
+    sol, *_ = np.linalg.lstsq(A, -(p ** 2).sum(axis=1), rcond=None)
+    c = -sol[:3] / 2
+    q = np.append(c, math.sqrt(max(float(c @ c - sol[3]), 0.0)))
+    if geometric:
+        for _ in range(50):
+            dx = p - q[:3]
+            dist = np.linalg.norm(dx, axis=1)
+            if np.any(dist == 0):
+                break
+            J = np.column_stack([-dx / dist[:, None], -np.ones(len(p))])
+            step, *_ = np.linalg.lstsq(J, -(dist - q[3]), rcond=None)
+            q += step
+            if np.linalg.norm(step) <= 1e-12 * max(abs(q[3]), 1e-300):
+                break
+    return float(q[0]), float(q[1]), float(q[2]), float(abs(q[3]))
+
+
+def contact_angle_3d(surface_points, wall_z, exclude_below=None):
+    """Contact angle [deg] of a 3D sessile drop on the floor ``z = wall_z``, inside the liquid.
+
+    A drop small against the capillary length is a spherical cap; a sphere of
+    centre height ``zc`` and radius ``R`` meets the floor at
+    ``theta = arccos((wall_z - zc) / R)`` (the 2D relation of :func:`contact_angle`).
+
+    ``surface_points`` (n, 3) free-surface particle positions; ``exclude_below``
+    drops points with ``z - wall_z < exclude_below`` (contact-line particles)
+    before fitting. Returns a dict like :func:`contact_angle` with ``zc`` and
+    ``base_radius`` (radius of the wetted disc, nan if the sphere misses the floor).
+    """
+    p = np.asarray(surface_points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {p.shape}")
+    if exclude_below is not None:
+        p = p[p[:, 2] - wall_z >= exclude_below]
+    xc, yc, zc, R = fit_sphere(p)
+    c = (wall_z - zc) / R
+    reaches = abs(c) <= 1.0
+    residual = np.linalg.norm(p - [xc, yc, zc], axis=1) - R
+    return {
+        "angle_deg": math.degrees(math.acos(min(max(c, -1.0), 1.0))),
+        "xc": xc,
+        "yc": yc,
+        "zc": zc,
+        "radius": R,
+        "base_radius": R * math.sqrt(1.0 - c * c) if reaches else math.nan,
+        "reaches_wall": bool(reaches),
+        "rms_residual": float(np.sqrt(np.mean(residual ** 2))),
+        "n_points": int(len(p)),
+    }
+
+
+__all__ += ["fit_sphere", "contact_angle_3d"]

@@ -167,7 +167,7 @@ def square_droplet(np_, quick=False):
     return records
 
 
-def wetting_spread(np_, quick=False):
+def wetting_spread(np_, quick=False, models=("csf", "potential")):
     """Equilibrium contact angle of a sessile drop vs the prescribed theta_0."""
     from analysis.contact_angle import contact_angle
     from .kernels.neighbours import build_neighbour_list
@@ -177,7 +177,7 @@ def wetting_spread(np_, quick=False):
 
     scene = "jobs/wetting_spread.toml"
     records = []
-    for model in ("csf", "potential"):
+    for model in models:
         for theta in (30, 60, 90, 120, 150):
             case = f"wetting_spread[theta0={theta},model={model}]"
             over = {"surface_tension.model": model, "wetting.contact_angle": float(theta)}
@@ -198,17 +198,23 @@ def wetting_spread(np_, quick=False):
             surf = pnd < 0.97 * lattice_constants(2, 2.1)[0]
             y_wall = sc.walls[0].lo[1]
             try:
-                res = contact_angle(x[surf], y_wall, exclude_below=y_wall + 1.5 * sc.l0)
+                # the lower half of the drop: under gravity the whole cap is no circle
+                # (the all-point fit reads 1.7-7 deg low on an exact Bond-0.13 profile)
+                res = contact_angle(x[surf], y_wall, exclude_below=1.5 * sc.l0, lower_fraction=0.5)
+                full = contact_angle(x[surf], y_wall, exclude_below=1.5 * sc.l0)
             except ValueError as e:
                 records.append(_failed(case, "equilibrium contact angle (deg)", str(e)))
                 continue
-            records.append(record(case, "equilibrium contact angle (deg), circle fit", theta, res["angle_deg"],
-                                  res["angle_deg"] - theta, 5.0, _run_info(out)))
+            info = dict(_run_info(out), angle_all_points_deg=full["angle_deg"])
+            records.append(record(case, "equilibrium contact angle (deg), circle fit, lower half", theta,
+                                  res["angle_deg"], res["angle_deg"] - theta, 5.0, info))
     return records
 
 
 CASES = {"hydrostatic": hydrostatic, "dam_break": dam_break, "droplet_oscillation": droplet_oscillation,
          "square_droplet": square_droplet, "wetting_spread": wetting_spread}
+from .validate3d import CASES as CASES_3D  # noqa: E402  the 3D cases (issue 7, docs/3d.md)
+CASES.update(CASES_3D)
 
 
 def format_table(records):

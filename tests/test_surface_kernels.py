@@ -388,3 +388,62 @@ def test_ishii_sugii_force_density(c2):
               f"{100 * (S[surf] > 0).mean():.0f}%, radial F_v / (sigma kappa/l0) = {fr.mean() / target:.1f}")
         assert fr.mean() < 0
         assert np.all(np.isfinite(Fv))
+
+
+# ----------------------------------------------------------------------------
+# wetting: the Young contact-line curvature (kernels.curvature_fit)
+# ----------------------------------------------------------------------------
+
+def _block_on_floor(tilt_deg=0.0):
+    """A lattice block (unit spacing) on a floor wall whose right face
+    x = 20 - y tan(tilt) leans over the liquid: contact angle 90 - tilt deg
+    inside the liquid. Returns pos, kind, wall_normal."""
+    from mpsmpi.kernels import DUMMY, WALL
+
+    fl = np.array([(x + 0.5, y + 0.5) for x in range(20) for y in range(10)], float)
+    fl = fl[fl[:, 0] <= 20.0 - fl[:, 1] * np.tan(np.radians(tilt_deg))]
+    wl = np.array([(x + 0.5, -y - 0.5) for x in range(-10, 30) for y in range(4)], float)
+    pos = np.ascontiguousarray(np.concatenate([fl, wl]))
+    kind = np.concatenate([np.zeros(len(fl), np.int8), np.where(wl[:, 1] > -2, WALL, DUMMY).astype(np.int8)])
+    wn = np.zeros_like(pos)
+    wn[len(fl):, 1] = 1.0
+    return pos, kind, wn
+
+
+@pytest.mark.parametrize("tilt", [0.0, 30.0])
+def test_young_contact_curvature_reads_the_wedge_angle_and_vanishes_at_theta0(tilt):
+    """Per-particle theta_w scatters on a staircase face; the band's psi-weighted
+    angle is within 8 deg of the wedge, and the band's net turn sum(dkappa)
+    has the sign of theta0 - theta (spread or recede) and vanishes at theta0 = theta."""
+    from mpsmpi.kernels.curvature_fit import (colour_normal, fitted_curvature_normal, local_contact_angle,
+                                              young_contact_curvature)
+
+    pos, kind, wn = _block_on_floor(tilt)
+    n = len(pos)
+    ptr, idx = build_neighbour_list(pos, np.arange(n), n, 4.3)[:2]
+    pnd = np.zeros(n)
+    number_density(pos, kind, ptr, idx, 2.1, np.array([True] * 3), pnd)
+    surf = (pnd < BETA * lattice_constants(2, 2.1)[0]) & (kind == 0)
+    nrm = np.zeros((n, 2))
+    colour_normal(pos, kind, ptr, idx, 3.1, np.array([True, True, False]), surf, nrm)
+    k = np.zeros(n)
+    nfit = np.zeros((n, 2))
+    fitted_curvature_normal(pos, ptr, idx, nrm, surf, 4.0, 2.0, np.zeros((n, 0, 2)), np.zeros(n, np.int64), k, nfit)
+    th_w = np.zeros(n)
+    psi = np.zeros(n)
+    local_contact_angle(pos, kind, wn, ptr, idx, nfit, k, surf, 3.1, 1.0, th_w, psi)
+    right = (psi > 0) & (pos[:, 0] > 10)
+    theta = 90.0 - tilt
+    mean = np.degrees((psi[right] * th_w[right]).sum() / psi[right].sum())
+    print(f"tilt {tilt}: theta_w per particle {np.round(np.degrees(th_w[right]), 1)}, psi-weighted {mean:.1f} deg "
+          f"(exact {theta})")
+    assert right.sum() >= 2
+    assert abs(mean - theta) < 8.0
+    for theta0, sign in ((theta - 30.0, -1.0), (theta + 30.0, 1.0)):
+        dk = np.zeros(n)
+        young_contact_curvature(th_w, psi, np.radians(theta0), dk)
+        assert np.sign(dk[right].sum()) == sign      # spread (< 0) or recede (> 0)
+        assert np.all(dk[~(psi > 0)] == 0.0)
+    dk = np.zeros(n)
+    young_contact_curvature(th_w, psi, np.radians(mean), dk)
+    assert abs(dk[right].sum()) < 1e-9 * np.abs(dk[right]).sum() + 1e-12

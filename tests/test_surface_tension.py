@@ -134,14 +134,75 @@ def _equilibrium_angle(model, theta):
     pnd = np.zeros(n)
     number_density(p.pos, p.kind, ptr, idx, 2.1 * sc.l0, np.array([True] * 3), pnd)
     surf = (pnd < 0.97 * lattice_constants(2, 2.1)[0]) & (p.kind == 0)
+    # all points: at R/l0 = 10 the lower half holds too few particles and reads the disturbed foot
+    # (measured 25.2 / 24.0 / 97.5 / 119.6 / 133.7 deg for theta0 = 30..150)
     return contact_angle(p.pos[surf], 0.0, exclude_below=1.5 * sc.l0)["angle_deg"]
 
 
-@pytest.mark.xfail(reason="measured: R/l0 = 10, 20 ms: theta0 = 60 -> 61.6 deg but theta0 = 120 -> 74.4 deg; at "
-                          "R/l0 = 20 theta0 = 30 creeps 81 -> 66 deg and 120 stays at 82-83 deg: drops spread towards "
-                          "~60-70 deg whatever theta0, so the 60-degree pass is not evidence", strict=False)
-@pytest.mark.parametrize("theta", [60, 120])
-def test_csf_sessile_drop_reaches_its_contact_angle(theta):
+# measured (R/l0 = 10, 20 ms, no-slip, all-point circle fit): 27.0 / 33.0 / 88.9 / 118.1 / 153.4 deg for
+# theta0 = 30 / 60 / 90 / 120 / 150 (docs/surface_tension.md, section 0). The passes are at this coarse
+# resolution only: at R/l0 = 20 (make validate, 30 ms) 60 and 90 pass but 30 spreads on to 12.6 deg, 120 swings
+# between 102 and 139 deg and 150 bounces off the wall (docs/validation.md)
+SESSILE_XFAIL = {60: "measured: theta0 = 60 ends at 33.0 deg (R/l0 = 10, 20 ms): the contact line runs past "
+                     "theta0 and pins there"}
+
+
+@pytest.mark.parametrize("theta", [30, 60, 90, 120, 150])
+def test_csf_sessile_drop_reaches_its_contact_angle(theta, request):
+    if theta in SESSILE_XFAIL:
+        request.applymarker(pytest.mark.xfail(reason=SESSILE_XFAIL[theta], strict=False))
     angle = _equilibrium_angle("csf", theta)
     print(f"theta0 = {theta}: equilibrium angle {angle:.1f} deg")
     assert abs(angle - theta) <= 5.0
+
+
+def _sessile_profile_2d(theta_deg, area, sigma=0.0728, rho=1000.0, g=9.81, ds=2e-7):
+    """2D sessile drop under gravity (Young-Laplace): interface points from the
+    apex down to the wall angle theta, both sides, for a drop of cross-section
+    ``area`` (m^2). sigma kappa = sigma kappa_apex + rho g z (z depth below the
+    apex), integrated along the arc (midpoint rule); kappa_apex by bisection."""
+    theta = np.radians(theta_deg)
+
+    def half(k0):
+        x, z, psi, xs, zs = 0.0, 0.0, 0.0, [0.0], [0.0]
+        while psi < theta:
+            pm = psi + 0.5 * ds * (k0 + rho * g * z / sigma)
+            zm = z + 0.5 * ds * np.sin(psi)
+            x, z = x + ds * np.cos(pm), z + ds * np.sin(pm)
+            psi += ds * (k0 + rho * g * zm / sigma)
+            xs.append(x)
+            zs.append(z)
+        xs, zs = np.array(xs), np.array(zs)
+        return xs, zs[-1] - zs
+
+    def area_of(x, y):
+        X, Y = np.append(x, 0.0), np.append(y, 0.0)
+        return abs(np.sum(X * np.roll(Y, -1) - np.roll(X, -1) * Y))
+
+    lo, hi = 10.0, 1e5
+    for _ in range(40):
+        k0 = np.sqrt(lo * hi)
+        x, y = half(k0)
+        lo, hi = (k0, hi) if area_of(x, y) > area else (lo, k0)
+    return np.concatenate([-x[::-1], x]), np.concatenate([y[::-1], y])
+
+
+@pytest.mark.parametrize("theta", [30, 90, 150])
+def test_contact_angle_of_a_gravity_shaped_drop(theta):
+    """The measurement itself: a circle fit to a Bond-0.13 drop (R = 1 mm half
+    disc of water) sampled at l0 = 50 um. All points read 1.7-7 deg low (the cap
+    is flattened); the lower half of the drop is within 5 deg of the wall angle,
+    which is why the validation fits the lower half (``lower_fraction=0.5``)."""
+    from analysis.contact_angle import contact_angle
+
+    l0 = 5e-5
+    x, y = _sessile_profile_2d(theta, np.pi * 1e-3 ** 2 / 2)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    ss = np.arange(0.5 * l0, s[-1], l0)
+    pts = np.column_stack([np.interp(ss, s, x), np.interp(ss, s, y)])
+    full = contact_angle(pts, 0.0, exclude_below=1.5 * l0)["angle_deg"]
+    lower = contact_angle(pts, 0.0, exclude_below=1.5 * l0, lower_fraction=0.5)["angle_deg"]
+    print(f"theta = {theta}: all points {full:.2f} deg, lower half {lower:.2f} deg")
+    assert full < theta  # the flattened cap reads low
+    assert abs(lower - theta) < abs(full - theta)
+    assert abs(lower - theta) <= 5.0

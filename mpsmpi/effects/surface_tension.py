@@ -17,11 +17,12 @@ docs/surface_tension.md; kept to reproduce the study, not recommended).
 
 Wetting (static contact angle theta_0):
 * CSF, pressure coupling (default): surface particles within re_st of a wall
-  add ghost fit points that continue their interface into the wall along
-  tau = n_w sin(theta_0) - t_w cos(theta_0) (n_w the wall normal into the
-  fluid, t_w the wall tangent towards the gas), so the fitted curvature, and
-  with it the Laplace pressure, bends the interface to meet the wall at
-  theta_0 (``kernels.curvature_fit.contact_line_ghosts``).
+  add to their curvature the Young contact-line term
+  dkappa_i = (theta_0 - theta_w,i) psi(h_i) (``kernels.curvature_fit.
+  local_contact_angle`` and ``young_contact_curvature``), theta_w the angle
+  their fitted interface meets the wall at and int psi ds = 1: the Laplace
+  pressure of the band then carries Young's unbalanced force
+  sigma (cos theta_0 - cos theta) and vanishes at theta = theta_0.
 * CSF, force coupling: within a band of re_st of a wall the normal is turned
   to n_wet = n_w cos(theta_0) + t_w sin(theta_0), blended linearly from the
   wall (weight 1) to re_st (weight 0) (the study's wetting model).
@@ -42,7 +43,8 @@ from . import Effect
 from ..kernels import DUMMY, FLUID, WALL
 from ..kernels import csf as K
 from ..kernels import potential as KP
-from ..kernels.curvature_fit import colour_normal, contact_line_ghosts, fitted_curvature, nearest_wall
+from ..kernels.curvature_fit import (colour_normal, fitted_curvature_normal, local_contact_angle, nearest_wall,
+                                     young_contact_curvature)
 from ..lattice_sums import potential_coefficient
 
 MASK_FLUID = np.array([True, False, False])
@@ -144,30 +146,35 @@ class SurfaceTension(Effect):
         surf = np.zeros(len(state.pos), np.bool_)
         surf[:n] = surface & (state.kind[:n] == FLUID)
         surf = state.halo_values(surf.astype(np.float64)[:n]).astype(np.bool_) if state.plan.size > 1 else surf
-        out_c, kappa = self._curvature(state, surf)
+        out_c, kappa = self._curvature(state, surf, young=True)
         sel = surf[:n]
         out[sel] = self.sigma * kappa[sel]
         state.diag_sum["surface_energy"] = float(self.sigma * (self.l0 ** self.d * out_c["delta"][sel]).sum())
 
     # -------------------------------------------------------------- CSF
-    def _curvature(self, state, surface_local):
+    def _curvature(self, state, surface_local, young=False):
+        """(kernel dict, kappa) of the owned particles; ``young`` adds the contact-line term.
+
+        With wetting and ``young`` (the pressure coupling), near-wall surface
+        particles get the curvature ``young_contact_curvature`` that makes
+        their Laplace pressure carry Young's unbalanced force; it is added
+        after the smoothing, which would spread it away from the wall.
+        """
         out = K.surface_curvature(state.pos, state.kind, state.ptr, state.idx, surface_local, self.l0,
                                   self.consts, mask=self.mask)
         sel = surface_local[: state.n_own]
+        nfit = None
         if self.p.curvature == "fit":
             normal = np.zeros((state.n_own, self.d))
             colour_normal(state.pos, state.kind, state.ptr, state.idx, self.consts.re_st * self.l0, self.mask, sel,
                           normal)
             normal_all = state.halo_values(normal)
-            ghosts = np.zeros((state.n_own, 3, self.d))
+            ghosts = np.zeros((state.n_own, 0, self.d))
             n_ghost = np.zeros(state.n_own, np.int64)
-            if self.wetting is not None:
-                contact_line_ghosts(state.pos, state.kind, state.normal, state.ptr, state.idx, normal, sel,
-                                    math.radians(self.wetting.contact_angle), self.consts.re_st * self.l0, self.l0, 3,
-                                    ghosts, n_ghost)
             kappa = np.zeros(state.n_own)
-            fitted_curvature(state.pos, state.ptr, state.idx, normal_all, surface_local, self.p.fit_radius * self.l0,
-                             2.0 / self.l0, ghosts, n_ghost, kappa)
+            nfit = np.zeros((state.n_own, self.d))
+            fitted_curvature_normal(state.pos, state.ptr, state.idx, normal_all, surface_local,
+                                    self.p.fit_radius * self.l0, 2.0 / self.l0, ghosts, n_ghost, kappa, nfit)
             out["normal"] = normal
         else:
             kappa = out["kappa"]
@@ -176,6 +183,17 @@ class SurfaceTension(Effect):
             ks = np.zeros(state.n_own)
             K.smooth_on_surface(state.pos, state.ptr, state.idx, kfull, surface_local, self.consts.re_st * self.l0, ks)
             kappa = np.where(sel, ks, 0.0)
+        if young and self.wetting is not None:
+            if nfit is None:
+                nfit = out["normal"]
+            th_w = np.zeros(state.n_own)
+            psi = np.zeros(state.n_own)
+            band = self.consts.re_st * self.l0
+            local_contact_angle(state.pos, state.kind, state.normal, state.ptr, state.idx, nfit, kappa, sel, band,
+                                self.l0, th_w, psi)
+            dk = np.zeros(state.n_own)
+            young_contact_curvature(th_w, psi, math.radians(self.wetting.contact_angle), dk)
+            kappa = kappa + dk
         return out, kappa
 
     def _csf(self, state, acc):

@@ -96,10 +96,25 @@ def fitted_curvature(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_gh
     ``ghosts[i, :n_ghost[i]]`` are extra fit points of particle i (the
     wetting model's continuation of the interface into a wall).
     """
+    nfit = np.zeros((len(ptr) - 1, pos.shape[1]))
+    fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_ghost, out, nfit)
+
+
+@nb.njit(cache=True)
+def fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_ghost, out, nfit):
+    """``fitted_curvature`` that also returns the fitted outward unit normal.
+
+    The fit eta = a + b.xi + xi^T C xi (frame of the colour normal n, tangents
+    t) has the surface normal n_fit = (n - b_1 t_1 - b_2 t_2)/|..| at xi = 0:
+    the normal of the fitted surface rather than of the (wall-biased) colour.
+    Where the fit is degenerate nfit is the colour normal (0 if unselected).
+    """
     d = pos.shape[1]
     nb_ = 3 if d == 2 else 6
     for i in range(len(ptr) - 1):
         out[i] = 0.0
+        for a in range(d):
+            nfit[i, a] = normal_all[i, a] if surf[i] else 0.0
         if not surf[i]:
             continue
         n = normal_all[i]
@@ -192,6 +207,16 @@ def fitted_curvature(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_gh
             k = -2.0 * (x[3] + x[5]) / (1.0 + x[1] * x[1] + x[2] * x[2]) ** 1.5
         k /= radius
         out[i] = min(max(k, -kmax), kmax)
+        s = 0.0
+        for a in range(d):
+            v = n[a] - x[1] * t1[a]
+            if d == 3:
+                v -= x[2] * t2[a]
+            nfit[i, a] = v
+            s += v * v
+        s = math.sqrt(s)
+        for a in range(d):
+            nfit[i, a] /= s
 
 
 @nb.njit(cache=True)
@@ -219,47 +244,61 @@ def nearest_wall(pos, kind, wall_normal, ptr, idx, i, band, l0):
 
 
 @nb.njit(cache=True)
-def contact_line_ghosts(pos, kind, wall_normal, ptr, idx, normal, sel, theta0, band, l0, n_per, ghosts, n_ghost):
-    """Fit points that continue the interface of near-wall surface particles
-    into the wall at the static contact angle theta0 (rad).
+def local_contact_angle(pos, kind, wall_normal, ptr, idx, nfit, kappa, sel, band, l0, theta_w, psi):
+    """Per near-wall surface particle: the contact angle its fitted interface
+    implies at the wall, theta_w (rad), and its band weight psi (1/m).
 
-    For surface particle i at height h above the nearest wall (wall normal
-    n_w; t_w the wall tangent towards the gas, from i's outward normal) the
-    interface leaves the wall along tau = n_w sin(theta0) - t_w cos(theta0);
-    the line through x_i along tau meets the wall at x_c = x_i - (h/sin theta0)
-    tau, and the ghosts are x_c - k l0 tau, k = 1..n_per (inside the wall).
-    The fit of i then bends the interface so that it meets the wall at theta0,
-    which is where the wetting enters the curvature and hence the pressure.
+    theta_i = arccos(n_fit,i . n_w) is the angle (inside the liquid) between
+    the wall and the fitted interface at i; carried down to the wall along
+    the interface, theta_w = theta_i + kappa_i h_i / sin(theta_i) (the tangent
+    of a convex cap turns by kappa ds, ds = dh / sin theta; theta_w clipped to
+    [0, pi]).
+    h_i is the height above the first fluid layer (nearest wall surface
+    minus l0/2); psi = 2 (1 - h/band)/band sin(theta_i) on 0 <= h < band
+    (int psi ds = 1 along the interface), 0 elsewhere (theta_w = 0 there).
     """
     d = pos.shape[1]
-    st = math.sin(theta0)
-    ct = math.cos(theta0)
+    kc = 2.0 / l0
     for i in range(len(ptr) - 1):
-        n_ghost[i] = 0
+        theta_w[i] = 0.0
+        psi[i] = 0.0
         if not sel[i]:
             continue
-        bj, h = nearest_wall(pos, kind, wall_normal, ptr, idx, i, band, l0)
+        bj, h = nearest_wall(pos, kind, wall_normal, ptr, idx, i, band + l0, l0)
         if bj < 0:
             continue
-        if h >= band or h < 0.0:
+        h = max(h - 0.5 * l0, 0.0)
+        if h >= band:
             continue
-        nw = wall_normal[bj]
-        dot = 0.0
+        c = 0.0
         for a in range(d):
-            dot += normal[i, a] * nw[a]
-        tw = np.zeros(d)
-        tn = 0.0
-        for a in range(d):
-            tw[a] = normal[i, a] - dot * nw[a]
-            tn += tw[a] * tw[a]
-        if tn < 1e-12:
-            continue
-        tn = math.sqrt(tn)
-        tau = np.zeros(d)
-        for a in range(d):
-            tau[a] = nw[a] * st - tw[a] / tn * ct
-        s0 = h / max(st, 0.05)
-        for k in range(n_per):
-            for a in range(d):
-                ghosts[i, k, a] = pos[i, a] - (s0 + (k + 1) * l0) * tau[a]
-        n_ghost[i] = n_per
+            c += nfit[i, a] * wall_normal[bj, a]
+        c = min(max(c, -1.0), 1.0)
+        th = math.acos(c)
+        st = max(math.sin(th), 0.1)
+        k = min(max(kappa[i], -kc), kc)
+        theta_w[i] = min(max(th + k * h / st, 0.0), math.pi)
+        psi[i] = 2.0 * (1.0 - h / band) / band * st
+
+
+@nb.njit(cache=True)
+def young_contact_curvature(theta_w, psi, theta0, out):
+    """Curvature added near a wall so that the surface pressure carries the
+    unbalanced Young force of the contact line (1/m).
+
+    Young's condition as a force: a contact line at angle theta (inside the
+    liquid) feels sigma (cos theta0 - cos theta) along the wall per unit
+    length. A pressure jump sigma dkappa spread over the interface next to
+    the wall exerts sigma int dkappa ds; a kink of the interface from theta
+    to theta0 at the wall has int dkappa ds = theta0 - theta (its tangential
+    part is the Young force to first order). So near-wall surface particles get
+
+        dkappa_i = (theta0 - theta_w,i) psi_i,    int psi ds = 1,
+
+    with theta_w, psi from ``local_contact_angle`` (per particle: averaging
+    theta_w over the band's neighbours was measured to be worse, see
+    docs/surface_tension.md). At theta = theta0 the term vanishes, so the
+    equilibrium angle does not depend on its strength. theta0 in rad.
+    """
+    for i in range(len(psi)):
+        out[i] = (theta0 - theta_w[i]) * psi[i] if psi[i] > 0.0 else 0.0
