@@ -22,7 +22,15 @@ class SceneError(ValueError):
 
     def __init__(self, path, key, reason):
         self.path, self.key, self.reason = str(path), key, reason
+        path, key, reason = _one_line(path), _one_line(key), _one_line(reason)
         super().__init__(f"{path}: {key}: {reason}" if key else f"{path}: {reason}")
+
+
+def _one_line(s):
+    """``s`` with its non-printable characters escaped as in a Python literal
+    (a TOML key may be ``"\\n"``): the message must stay one line."""
+    s = "" if s is None else str(s)
+    return s if s.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
 
 
 # ----------------------------------------------------------------------------
@@ -346,7 +354,9 @@ def _collision(t):
 
 
 def _fluid(t, dim):
-    shape = t.string("shape", choices=("rectangle", "ellipse", "circle"))
+    shape = t.string("shape", choices=("rectangle", "ellipse", "circle", "box", "ellipsoid", "sphere"))
+    # 3D names of the same shapes (docs/3d.md)
+    shape = {"box": "rectangle", "ellipsoid": "ellipse", "sphere": "circle"}.get(shape, shape)
     kw: dict[str, Any] = {"shape": shape}
     if shape == "rectangle":
         kw["lo"] = t.vector("lo", dim)

@@ -10,16 +10,20 @@ off the connected body), ``|volume_change| < 0.01`` and, where defined,
 report); 2 on bad arguments.
 
 * ``volume_change``: relative change of ``n_fluid`` and of
-  ``pnd_interior_mean`` between the first and the last recorded step; the
-  larger in magnitude (sign kept).
+  ``pnd_interior_mean`` from the first recorded step, the largest in
+  magnitude over the whole run (sign kept): a dip that recovers still counts.
 * ``energy_growth``: zero-gravity surface-tension cases only (else null):
-  E = kinetic + surface energy; t_ref = one Lamb mode-2 period for a single
-  circular drop, else 10 % of the run; growth = (max E over t >= t_ref -
-  E(t_ref)) / E(t_ref).
-* ``escaped``: fluid particles of the last frame outside the domain, through
-  a wall (centre more than l0/2 beyond the wall's inner face), or not in the
-  largest connected body (link: distance < 2.1 l0). In scenes that may break
-  up (BREAKUP_CASES) only particles outside every body of >= 10 count.
+  E = kinetic + surface energy of every frame, kinetic = sum m |u|^2 / 2 with
+  m = rho l0^d, surface = sigma x perimeter of the particle set
+  (:func:`perimeter`, independent of the surface-tension model and of its
+  surface flags); growth = (max E over t >= t_ref - E(t_ref)) / E(t_ref) with
+  t_ref the end of the first period (:func:`reference_time`); null where the
+  run does not reach t_ref.
+* ``escaped``: the most over all frames of fluid particles outside the
+  domain, through a wall (centre more than l0/2 beyond the wall's inner face),
+  or not in the largest connected body (link: distance < LINK_RADIUS l0). In
+  scenes that may break up (BREAKUP_CASES) only particles outside every body
+  of >= MIN_BODY count.
 """
 from __future__ import annotations
 
@@ -39,13 +43,17 @@ OUT = Path("results/stress")
 KEYS = ("case", "passed", "steps", "t_end", "max_speed", "volume_change", "energy_growth", "escaped", "nan",
         "wall_s", "reason")
 VOLUME_TOL = 0.01
-ENERGY_TOL = 1e-3          # relative growth of kinetic + surface energy tolerated (round-off, PPE tolerance)
-LINK_RADIUS = 2.1          # connectivity radius over l0
+ENERGY_TOL = 1e-3          # relative growth of E tolerated (perimeter noise: <= 2.5e-4 for 0.1 l0 disorder)
+LINK_RADIUS = 2.0          # connectivity radius over l0: a particle is off a body when a whole site (l0) is empty
+                           # between (intact drops: nearest neighbour < 1.2 l0; a spreading 10-degree film: < 1.62 l0)
+COLOUR_WIDTH = 2.0         # std of the Gaussian colour function over l0 (perimeter estimate)
+COLOUR_SPACING = 0.25      # grid spacing of the colour function over l0
 MIN_BODY = 10              # in BREAKUP_CASES a body of >= MIN_BODY particles is not "escaped"
 BREAKUP_CASES = {"droplets_colliding", "thin_filament"}
 NO_COARSEN = {"coarse_droplet"}   # R/l0 = 5 already; 2x coarser would leave ~20 particles
 QUICK_STEPS = 200
 QUICK_TIME_FRACTION = 0.1
+QUICK_PERIODS = 1.3        # energy cases' short version runs this many first periods
 
 
 def cases():
@@ -89,8 +97,9 @@ def count_escaped(pos, l0, lo=None, hi=None, min_body=None, walls=(), radius=LIN
 
     ``min_body`` None: every particle not in the largest body counts; an
     integer: only particles in bodies smaller than ``min_body`` count.
-    ``walls``: (shape, lo, hi) of tanks ("tank": fluid must stay inside the
-    box's sides and above its floor) and floors ("floor": above lo[1]).
+    ``walls``: (shape, lo, hi) of tanks ("tank": fluid below the top of the
+    side walls must stay between them, and above the bottom) and floors
+    ("floor": fluid over the floor's span must stay above lo[-1]).
     """
     pos = np.asarray(pos, dtype=np.float64)
     if len(pos) == 0:
@@ -100,9 +109,14 @@ def count_escaped(pos, l0, lo=None, hi=None, min_body=None, walls=(), radius=LIN
         bad |= (pos < np.asarray(lo)).any(axis=1) | (pos > np.asarray(hi)).any(axis=1)
     tol = 0.5 * l0
     for shape, wlo, whi in walls:
-        bad |= pos[:, 1] < wlo[1] - tol
+        wlo, whi = np.asarray(wlo, float), np.asarray(whi, float)
+        # the floor slab spans lo..hi along the other axes; beyond its edge fluid may fall freely
+        span = ((pos[:, :-1] >= wlo[:-1]) & (pos[:, :-1] <= whi[:-1])).all(axis=1)
+        bad |= span & (pos[:, -1] < wlo[-1] - tol)
         if shape == "tank":
-            bad |= (pos[:, 0] < wlo[0] - tol) | (pos[:, 0] > whi[0] + tol)
+            # side walls up to the tank's top (fluid thrown over the top is not through a wall)
+            side = ((pos[:, :-1] < wlo[:-1] - tol) | (pos[:, :-1] > whi[:-1] + tol)).any(axis=1)
+            bad |= side & (pos[:, -1] < whi[-1])
     ok = ~bad
     lab = np.full(len(pos), -1)
     if ok.any():
@@ -119,18 +133,91 @@ def count_escaped(pos, l0, lo=None, hi=None, min_body=None, walls=(), radius=LIN
 
 
 def volume_change(n_fluid, pnd_interior_mean):
-    """Larger-magnitude relative change (first -> last) of particle count and interior PND."""
+    """Largest-magnitude relative change (from the first value, over the whole
+    series) of the particle count and of the mean interior PND; sign kept."""
     out = 0.0
     for s in (n_fluid, pnd_interior_mean):
         s = np.asarray(s, dtype=np.float64)
         if len(s) < 1 or s[0] == 0:
             continue
-        c = (s[-1] - s[0]) / s[0]
-        if not np.isfinite(c):
+        c = (s - s[0]) / s[0]
+        if not np.isfinite(c).all():
             return math.nan
-        if abs(c) > abs(out):
-            out = float(c)
+        k = int(np.argmax(np.abs(c)))
+        if abs(c[k]) > abs(out):
+            out = float(c[k])
     return out
+
+
+def colour_field(pos, l0, width=COLOUR_WIDTH, spacing=COLOUR_SPACING):
+    """c(x) = sum_j l0^2 G_s(x - x_j) on a grid around a 2D particle set.
+
+    G_s is the normalised Gaussian of std s = width l0, so c ~ 1 inside a
+    body of particles at spacing l0 and 0 outside: the particle set's
+    indicator function blurred by G_s, whose 0.5 level line lies l0/2 beyond
+    the outer particle centres of a flat lattice surface. Separable: c =
+    Gx^T Gy with Gx[j, i] = l0 g_s(X_i - x_j). Returns (c, grid spacing h).
+    """
+    pos = np.asarray(pos, dtype=np.float64)
+    s = width * l0
+    h = spacing * l0
+    pad = 4.0 * s + h
+    lo = pos.min(axis=0) - pad
+    n = np.ceil((pos.max(axis=0) + pad - lo) / h).astype(int) + 1
+    g = [np.exp(-((lo[a] + h * np.arange(n[a]))[None, :] - pos[:, a, None]) ** 2 / (2 * s * s))
+         * (l0 / (math.sqrt(2 * math.pi) * s)) for a in range(2)]
+    return g[0].T @ g[1], h
+
+
+def contour_length(f, level, h):
+    """Length of the level line f = level of a grid function (spacing h), by
+    marching squares: one straight segment per cell between its edge
+    crossings (linear interpolation); saddle cells are resolved by the cell's
+    mean value."""
+    v = np.asarray(f, dtype=np.float64) - level
+    a, b, c, d = v[:-1, :-1], v[1:, :-1], v[1:, 1:], v[:-1, 1:]   # corners (0,0) (1,0) (1,1) (0,1)
+
+    def cross(p, q):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where((p > 0) != (q > 0), p / (p - q), np.nan)
+
+    tb, tr, tt, tl = cross(a, b), cross(b, c), cross(d, c), cross(a, d)
+    zero, one = np.zeros_like(a), np.ones_like(a)
+    # crossing points in cell units, edges in the order bottom, right, top, left
+    pts = np.stack([np.stack([tb, zero], -1), np.stack([one, tr], -1), np.stack([tt, one], -1),
+                    np.stack([zero, tl], -1)], axis=-2)
+    valid = ~np.isnan(pts).any(axis=-1)
+    count = valid.sum(axis=-1)
+    two = count == 2
+    order = np.argsort(~valid[two], axis=-1, kind="stable")[:, :2]
+    seg = np.take_along_axis(pts[two], order[:, :, None], axis=1)
+    length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=-1).sum()
+    four = count == 4
+    if four.any():
+        q = pts[four]
+        like_a = ((a[four] + b[four] + c[four] + d[four]) > 0) == (a[four] > 0)
+        # centre like corner a: the segments cut off corners b and d, else corners a and c
+        l1 = np.where(like_a, np.linalg.norm(q[:, 0] - q[:, 1], axis=-1), np.linalg.norm(q[:, 0] - q[:, 3], axis=-1))
+        l2 = np.where(like_a, np.linalg.norm(q[:, 3] - q[:, 2], axis=-1), np.linalg.norm(q[:, 1] - q[:, 2], axis=-1))
+        length += (l1 + l2).sum()
+    return float(length * h)
+
+
+def perimeter(pos, l0, width=COLOUR_WIDTH):
+    """Perimeter (m) of a 2D particle set: the 0.5 level line of :func:`colour_field`.
+
+    Blurring smooths the particle-scale roughness (a lattice mode of
+    wavelength l0 is damped by exp(-2 pi^2 width^2)) and shortens a curve of
+    curvature kappa by ~ (s^2/2) int kappa^2 dl (a circle of radius R reads
+    2 pi (R - s^2/(2R))): a bias that is constant while a drop keeps its
+    area. Measured on synthetic sets in tests/test_stress.py.
+    """
+    pos = np.asarray(pos, dtype=np.float64)
+    pos = pos[np.isfinite(pos).all(axis=1)]
+    if len(pos) == 0:
+        return 0.0
+    c, h = colour_field(pos, l0, width)
+    return contour_length(c, 0.5, h)
 
 
 def energy_growth(t, energy, t_ref):
@@ -146,16 +233,62 @@ def energy_growth(t, energy, t_ref):
 # ---------------------------------------------------------------------------- one case
 
 
-def _reference_time(sc, t_last):
-    """One Lamb period for a single circular drop, else 10 % of the run; 10 % if that is past the end."""
-    from analysis.oscillation import lamb_period_2d
+def reference_time(sc):
+    """End of the "first period" of a zero-gravity scene (s), after which E must not grow.
 
-    t_ref = 0.1 * t_last
-    if len(sc.fluids) == 1 and sc.fluids[0].shape == "circle" and sc.surface_tension is not None:
-        T = lamb_period_2d(sc.surface_tension.sigma, sc.material.density, sc.fluids[0].semi_axes[0])
-        if T < t_last:
-            t_ref = T
-    return t_ref
+    * one circular drop: its Lamb mode-2 period (the initial mode);
+    * one square-ish rectangle (aspect <= 2): the Lamb mode-4 period of the
+      equal-area circle (a square's shape error is mode 4, 8, ...);
+    * two circular drops approaching each other: contact time (gap / closing
+      speed) plus the mode-2 period of the merged drop (equal total area);
+    * anything else (a thin filament): 10 % of t_end.
+    Lamb (1932): omega^2 = n (n^2 - 1) sigma / (rho R^3) in 2D,
+    n (n - 1)(n + 2) sigma / (rho R^3) in 3D (equal-volume spheres).
+    """
+    from analysis.oscillation import lamb_period_2d, lamb_period_3d
+
+    sigma, rho = sc.surface_tension.sigma, sc.material.density
+    if sc.dim == 3:
+        fl = sc.fluids
+        if len(fl) == 1 and fl[0].shape == "circle":
+            return lamb_period_3d(sigma, rho, fl[0].semi_axes[0], 2)
+        return 0.1 * sc.time.t_end
+    fl = sc.fluids
+    if len(fl) == 1 and fl[0].shape == "circle":
+        return lamb_period_2d(sigma, rho, fl[0].semi_axes[0], 2)
+    if len(fl) == 1 and fl[0].shape == "rectangle":
+        side = np.asarray(fl[0].hi) - np.asarray(fl[0].lo)
+        if side.max() <= 2.0 * side.min():
+            return lamb_period_2d(sigma, rho, math.sqrt(np.prod(side) / math.pi), 4)
+    if len(fl) == 2 and all(f.shape == "circle" for f in fl):
+        c = [np.asarray(f.center, float) for f in fl]
+        r = [f.semi_axes[0] for f in fl]
+        u = [np.asarray(f.velocity if f.velocity is not None else np.zeros(len(c[0])), float) for f in fl]
+        axis = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        closing = float(np.dot(u[0] - u[1], axis))
+        if closing > 0:
+            gap = float(np.linalg.norm(c[1] - c[0])) - r[0] - r[1]
+            return gap / closing + lamb_period_2d(sigma, rho, math.hypot(r[0], r[1]), 2)
+    return 0.1 * sc.time.t_end
+
+
+def frame_energy(fr, sc):
+    """(t, E) at every frame: kinetic + sigma x :func:`perimeter` (J/m, 2D only; None in 3D)."""
+    if sc.dim != 2:
+        return None
+    m = sc.material.density * sc.l0 ** sc.dim
+    x = fr.position.values
+    u = fr.velocity.values
+    ke = 0.5 * m * np.nansum(u ** 2, axis=(1, 2))
+    se = np.array([sc.surface_tension.sigma * perimeter(x[k], sc.l0) for k in range(len(x))])
+    return fr.time.values, ke + se
+
+
+def newest_output(path):
+    """The run's file: ``path`` or, for a run that stopped, ``path.part``,
+    whichever is newer (a failed run leaves an earlier complete file in place)."""
+    found = [q for q in (Path(path), Path(str(path) + ".part")) if q.exists()]
+    return max(found, key=lambda q: q.stat().st_mtime) if found else None
 
 
 def evaluate(case, path, sc, rc, err, wall_s, max_steps=None):
@@ -165,15 +298,18 @@ def evaluate(case, path, sc, rc, err, wall_s, max_steps=None):
 
     rec = dict.fromkeys(KEYS)
     rec.update(case=case, passed=False, steps=0, nan=False, wall_s=float(wall_s), reason="")
-    p = Path(path)
-    if not p.exists():
-        p = Path(str(path) + ".part")
-    if not p.exists():
+    p = newest_output(path)
+    if p is None:
         rec["reason"] = f"no output (rc {rc}): {err.strip().splitlines()[-1] if err.strip() else ''}"
         return rec
     with h5py.File(p, "r") as f:
         status = str(f.attrs.get("status", ""))
         reason = str(f.attrs.get("reason", ""))
+        l0_run = float(f.attrs.get("l0", sc.l0))
+    if not math.isclose(l0_run, sc.l0, rel_tol=1e-9):
+        # e.g. a --quick output evaluated as the full case
+        rec["reason"] = f"{p} is a run at l0 = {l0_run:g}, not this version of the case (l0 = {sc.l0:g})"
+        return rec
     d = open_diagnostics(p)
     t = d.time.values
     rec["steps"] = int(d.step.values[-1]) if len(t) else 0
@@ -182,20 +318,28 @@ def evaluate(case, path, sc, rc, err, wall_s, max_steps=None):
     rec["max_speed"] = float(np.nanmax(ms)) if len(ms) and np.isfinite(ms).any() else None
     nan = bool(len(ms) and not np.isfinite(ms).all()) or any(w in reason.lower() for w in ("nan", " inf"))
     if len(t):
-        rec["volume_change"] = volume_change(d.n_fluid.values, d.pnd_interior_mean.values)
-    if sc.gravity is None and sc.surface_tension is not None and "surface_energy" in d and len(t):
-        e = d.kinetic_energy.values + d.surface_energy.values
-        nan = nan or not np.isfinite(e).all()
-        rec["energy_growth"] = energy_growth(t, e, _reference_time(sc, t[-1]))
+        pnd = d.pnd_interior_mean.values
+        if "n_surface" in d:
+            # a step whose every fluid particle is flagged surface has no interior mean (recorded as 0)
+            pnd = pnd[d.n_fluid.values - d.n_surface.values > 0]
+        rec["volume_change"] = volume_change(d.n_fluid.values, pnd)
     try:
-        fr = open_frames(p, frames=slice(-1, None))
-        x = fr.position.values[-1]
-        nan = nan or not (np.isfinite(x).all() and np.isfinite(fr.velocity.values[-1]).all())
-        walls = [(w.shape, w.lo, w.hi) for w in sc.walls if w.shape in ("tank", "floor")]
-        rec["escaped"] = count_escaped(x, sc.l0, sc.domain_lo, sc.domain_hi,
-                                       MIN_BODY if case in BREAKUP_CASES else None, walls)
-    except (KeyError, IndexError) as e:
+        fr = open_frames(p)
+    except KeyError as e:
+        fr = None
         rec["reason"] = f"no frame: {e}"
+    if fr is not None and len(fr.time):
+        x = fr.position.values
+        nan = nan or not (np.isfinite(x).all() and np.isfinite(fr.velocity.values).all())
+        walls = [(w.shape, w.lo, w.hi) for w in sc.walls if w.shape in ("tank", "floor")]
+        rec["escaped"] = max(count_escaped(x[k], sc.l0, sc.domain_lo, sc.domain_hi,
+                                           MIN_BODY if case in BREAKUP_CASES else None, walls)
+                             for k in range(len(x)))
+        if energy_case(sc):
+            te = frame_energy(fr, sc)
+            if te is not None:
+                nan = nan or not np.isfinite(te[1]).all()
+                rec["energy_growth"] = energy_growth(*te, reference_time(sc))
     rec["nan"] = bool(nan)
 
     why = []
@@ -220,30 +364,60 @@ def evaluate(case, path, sc, rc, err, wall_s, max_steps=None):
     return rec
 
 
+def energy_case(sc):
+    """Zero gravity with surface tension: the energy criterion applies."""
+    return sc.gravity is None and sc.surface_tension is not None
+
+
 def quick_overrides(case, scene):
-    """First QUICK_TIME_FRACTION of t_end, and 2x coarser l0 where the scene stays valid
-    (not for NO_COARSEN; not where the coarser wall layers would leave the domain)."""
+    """The short version of a case: (overrides, max_steps).
+
+    2x coarser l0 where the scene stays valid (not NO_COARSEN; not where the
+    coarser wall layers would leave the domain). Energy cases run to
+    QUICK_PERIODS x :func:`reference_time` (so that the energy criterion
+    applies), with frames every t_ref / 20 and dt_max lifted to t_ref / 100
+    so that the capillary (or Courant, viscous) limit sets dt, as it does at
+    full resolution (l0 = 5e-5 m, water: 8.3e-6 s < dt_max = 1e-5 s); the
+    others run the first QUICK_STEPS steps of QUICK_TIME_FRACTION of t_end.
+    """
     from .scene import SceneError, load_scene
 
     sc = load_scene(scene)
-    over = {"time.t_end": sc.time.t_end * QUICK_TIME_FRACTION}
+    if energy_case(sc):
+        t_ref = reference_time(sc)
+        over = {"time.t_end": min(sc.time.t_end, QUICK_PERIODS * t_ref),
+                "time.dt_max": max(sc.time.dt_max, t_ref / 100),
+                "output.every": sc.output.every if 0 < sc.output.every < t_ref / 20 else t_ref / 20}
+        max_steps = None
+    else:
+        over = {"time.t_end": sc.time.t_end * QUICK_TIME_FRACTION}
+        max_steps = QUICK_STEPS
     if case not in NO_COARSEN:
         try:
             load_scene(scene, {**over, "l0": 2.0 * sc.l0})
             over["l0"] = 2.0 * sc.l0
         except SceneError:
             pass
-    return over
+    return over, max_steps
 
 
-def run_case(case, np_=2, quick=False, max_steps=None, out_dir=OUT, overrides=None):
-    from .scene import load_scene
-
+def case_setup(case, quick=False, max_steps=None, overrides=None):
+    """(scene path, overrides, max_steps) of one case (``quick``: its short
+    version; ``max_steps`` then caps only the cases without the energy criterion)."""
     scene = HARD / f"{case}.toml"
     over = dict(overrides or {})
     if quick:
-        over = {**quick_overrides(case, scene), **over}
-        max_steps = max_steps or QUICK_STEPS
+        q, q_steps = quick_overrides(case, scene)
+        over = {**q, **over}
+        max_steps = None if q_steps is None else (max_steps or q_steps)
+    return scene, over, max_steps
+
+
+def run_case(case, np_=2, quick=False, max_steps=None, out_dir=OUT, overrides=None):
+    """Run one hard case and evaluate it (see :func:`case_setup`)."""
+    from .scene import load_scene
+
+    scene, over, max_steps = case_setup(case, quick, max_steps, overrides)
     sc = load_scene(scene, over or None)
     out = Path(out_dir) / f"{case}.h5"
     extra = ["--overwrite"] + (["--max-steps", str(max_steps)] if max_steps else [])
@@ -252,11 +426,29 @@ def run_case(case, np_=2, quick=False, max_steps=None, out_dir=OUT, overrides=No
     return evaluate(case, out, sc, rc, err, time.perf_counter() - t0, max_steps)
 
 
+def evaluate_existing(case, quick=False, max_steps=None, out_dir=OUT):
+    """The record of a run already in ``out_dir`` (criteria changed, or runs
+    done case by case), with the wall time the run stored."""
+    import h5py
+    from .scene import load_scene
+
+    scene, over, max_steps = case_setup(case, quick, max_steps)
+    out = Path(out_dir) / f"{case}.h5"
+    p = newest_output(out)
+    rc, err, wall = 1, "no output file", 0.0
+    if p is not None:
+        with h5py.File(p, "r") as f:
+            complete = str(f.attrs.get("status", "")) == "complete"
+            rc, err, wall = (0 if complete else 1), str(f.attrs.get("reason", "")), float(f.attrs.get("wall_s", 0.0))
+    return evaluate(case, out, load_scene(scene, over or None), rc, err, wall, max_steps)
+
+
 # ---------------------------------------------------------------------------- report
 
 
 def _f(v, fmt):
-    return "-" if v is None else format(v, fmt)
+    width = int(fmt.split(".")[0].rstrip("degf") or 0)
+    return "-".rjust(width) if v is None else format(v, fmt)
 
 
 def format_table(records):
@@ -276,10 +468,14 @@ def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m mpsmpi.stress", description=__doc__.splitlines()[0])
     p.add_argument("--np", type=int, default=2, help="MPI ranks per run (default 2)")
     p.add_argument("--quick", action="store_true",
-                   help=f"2x coarser l0 (not {', '.join(sorted(NO_COARSEN))}), first {QUICK_TIME_FRACTION:g} of "
+                   help=f"short versions: 2x coarser l0 (not {', '.join(sorted(NO_COARSEN))}); zero-gravity "
+                        f"cases {QUICK_PERIODS:g} first periods, the others the first {QUICK_TIME_FRACTION:g} of "
                         f"t_end, at most {QUICK_STEPS} steps")
-    p.add_argument("--max-steps", type=int, default=None, help="stop every run after this many steps")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="stop every run after this many steps (with --quick: the cases without energy criterion)")
     p.add_argument("--only", nargs="+", metavar="CASE", help=f"cases to run (default all: {', '.join(all_cases)})")
+    p.add_argument("--evaluate", action="store_true",
+                   help=f"do not run: evaluate the runs already in {OUT} (with --quick: their short versions)")
     args = p.parse_args(argv)
     if args.np < 1:
         p.error("--np must be >= 1")
@@ -295,11 +491,15 @@ def main(argv=None):
     records = [r for r in old if r["case"] not in names]
     for name in names:
         print(f"stress: {name} ...", flush=True)
-        records.append(run_case(name, args.np, args.quick, args.max_steps))
-    records.sort(key=lambda r: r["case"])
-    tmp = summary.with_suffix(".json.part")
-    tmp.write_text(json.dumps(records, indent=1))
-    tmp.replace(summary)
+        if args.evaluate:
+            records.append(evaluate_existing(name, args.quick, args.max_steps))
+        else:
+            records.append(run_case(name, args.np, args.quick, args.max_steps))
+        records.sort(key=lambda r: r["case"])
+        # after every case, so that a long campaign stopped half-way keeps what it measured
+        tmp = summary.with_suffix(".json.part")
+        tmp.write_text(json.dumps(records, indent=1))
+        tmp.replace(summary)
     print(format_table(records))
     n_ok = sum(r["passed"] for r in records)
     print(f"\n{len(records)} cases, {n_ok} passed, {len(records) - n_ok} failed -> {summary}"

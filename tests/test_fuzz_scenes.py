@@ -117,6 +117,7 @@ FOUND = [
     _base(name="a\0b"),                     # a NUL byte in a file name: ValueError when the run opens it
     _base(**{"output.dir": "res\0ults"}),
     _base(**{"time.dt_min": 1.0}),           # every step would be a divergence
+    _base(**{"\n": False}),                  # a key with a newline: the message was two lines (found with seed 2)
 ]
 
 

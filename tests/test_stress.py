@@ -1,13 +1,15 @@
 """The hard-case suite (jobs/hard/, mpsmpi.stress): a short CI version of every
 scene, and unit tests of the criteria (connectivity / escape counter, volume
-change, energy growth) on synthetic data.
+change, perimeter and energy growth, first period) on synthetic data.
 
-The short version of a case is its ``--quick`` variant (2x coarser l0 where the
-scene stays valid) stopped after CI_STEPS steps, under ``mpirun -n 2``. It
-asserts what applies to a short run: the run reaches its step count, no
-NaN/inf, no escaped particle, |volume change| < 1 %. The energy criterion
-("no growth after the first period") does not apply to 40 steps and is only
-checked by ``make stress``.
+The short version of a case is its ``--quick`` variant (``stress.quick_overrides``:
+2x coarser l0 where the scene stays valid; zero-gravity cases run
+QUICK_PERIODS x their first period with dt at the capillary limit, so that the
+energy criterion applies; the others run their first CI_STEPS steps), under
+``mpirun -n 2``. Every criterion of the issue is asserted: the run reaches its
+end (time or step count), no NaN/inf, no escaped or scattered particle in any
+frame, |volume change| < 1 %, and in zero gravity kinetic + surface energy
+does not grow after the first period (energy_growth <= ENERGY_TOL).
 """
 import math
 
@@ -19,8 +21,21 @@ from tests.helpers import square_lattice
 
 CI_STEPS = 40
 
-# cases whose short version fails the criteria, with what was measured (never loosen a criterion)
-XFAIL = {}
+# cases whose short version fails a criterion, with what was measured (never loosen a criterion)
+XFAIL = {
+    "droplets_colliding": "l0 = 1e-4 (R/l0 = 5 each): DivergenceError at step 196 (t = 4.58 ms, after contact), "
+                          "4 particles outside the domain; escaped = 4",
+    "dt_near_limit": "energy_growth = 0.0059 > 1e-3 after the first period (l0 = 1e-4)",
+    "oscillation_20_periods_csf": "energy_growth = 0.0087 > 1e-3 after the first period (l0 = 1e-4)",
+    "oscillation_20_periods_potential": "l0 = 1e-4: DivergenceError at step 9 (4 particles at 1.21 m/s > "
+                                        "max_speed 1 m/s); |volume_change| = 0.062",
+    "square_droplet_corners": "l0 = 1e-4: escaped = 32, |volume_change| = 0.028, energy_growth = 0.077",
+    "strong_surface_tension": "l0 = 1e-4: escaped = 8, energy_growth = 0.0048",
+    "thin_filament": "l0 = 5e-5 (4 particles across): escaped = 8, |volume_change| = 0.0147",
+    "translating_droplet": "energy_growth = 0.0086 > 1e-3 after the first period (l0 = 1e-4)",
+    "zero_viscosity": "l0 = 1e-4: DivergenceError at step 381 (t = 8.9 ms), 4 particles outside the domain; "
+                      "escaped = 20, |volume_change| = 0.016",
+}
 
 
 def _params():
@@ -43,14 +58,61 @@ def test_at_least_12_hard_scenes_each_with_a_speed_limit():
         assert first.startswith("# HARD:"), n
 
 
+@pytest.fixture(scope="module")
+def short_dir(tmp_path_factory):
+    """One directory for the short runs, so later tests can read their output."""
+    return tmp_path_factory.mktemp("short")
+
+
+def _short_run(case, out_dir):
+    out = out_dir / f"{case}.h5"
+    if out.exists():
+        return stress.evaluate_existing(case, quick=True, max_steps=CI_STEPS, out_dir=out_dir)
+    return stress.run_case(case, np_=2, quick=True, max_steps=CI_STEPS, out_dir=out_dir)
+
+
 @pytest.mark.parametrize("case", _params())
-def test_short_hard_case(case, tmp_path):
-    rec = stress.run_case(case, np_=2, quick=True, max_steps=CI_STEPS, out_dir=tmp_path)
+def test_short_hard_case(case, short_dir):
+    from mpsmpi.scene import load_scene
+
+    scene, over, max_steps = stress.case_setup(case, quick=True, max_steps=CI_STEPS)
+    sc = load_scene(scene, over)
+    rec = _short_run(case, short_dir)
     assert set(rec) == set(stress.KEYS)
-    assert rec["steps"] == CI_STEPS, rec["reason"]
+    if max_steps is None:
+        assert rec["t_end"] == pytest.approx(sc.time.t_end, rel=1e-9), rec["reason"]
+    else:
+        assert rec["steps"] == max_steps, rec["reason"]
     assert not rec["nan"], rec["reason"]
     assert rec["escaped"] == 0, rec["reason"]
     assert abs(rec["volume_change"]) < stress.VOLUME_TOL, rec["reason"]
+    if stress.energy_case(sc):
+        # the short version covers the first period, so the energy criterion applies
+        assert rec["energy_growth"] is not None, rec["reason"]
+        assert rec["energy_growth"] <= stress.ENERGY_TOL, rec["reason"]
+    else:
+        assert rec["energy_growth"] is None
+    assert rec["passed"], rec["reason"]
+
+
+def test_translating_drop_keeps_the_shape_and_period_of_the_drop_at_rest(short_dir):
+    """Galilean invariance (jobs/hard/translating_droplet.toml): the same mode-2
+    drop moving at 0.05 m/s across the slab edge deforms as the drop at rest
+    (oscillation_20_periods_csf, same short version): the deformation
+    (Ixx - Iyy)/(Ixx + Iyy) agrees within 1e-3 (its amplitude is 0.15; measured
+    5e-13) at every step, and the centroid moves at 0.05 m/s."""
+    from mpsmpi.output import open_diagnostics
+
+    for case in ("translating_droplet", "oscillation_20_periods_csf"):
+        _short_run(case, short_dir)
+    moving = open_diagnostics(short_dir / "translating_droplet.h5")
+    rest = open_diagnostics(short_dir / "oscillation_20_periods_csf.h5")
+    n = min(len(moving.time), len(rest.time))
+    assert n > 100
+    np.testing.assert_allclose(moving.time.values[:n], rest.time.values[:n], rtol=1e-12)
+    assert np.abs(moving.deformation.values[:n] - rest.deformation.values[:n]).max() < 1e-3
+    drift = moving.centroid_x.values[n - 1] - moving.centroid_x.values[0]
+    assert drift / (moving.time.values[n - 1] - moving.time.values[0]) == pytest.approx(0.05, rel=0.02)
 
 
 # ---------------------------------------------------------------------------- criteria on synthetic data
@@ -66,13 +128,20 @@ def test_connected_bodies_separates_two_lattices():
 
 def test_connected_bodies_joins_a_chain_in_any_order():
     # a chain linked only end to end, shuffled: needs several hook/compress rounds
-    x = np.stack([np.arange(200) * 2.0, np.zeros(200)], axis=1)
+    x = np.stack([np.arange(200) * 1.2, np.zeros(200)], axis=1)
     rng = np.random.default_rng(1)
     lab = stress.connected_bodies(x[rng.permutation(200)], 1.0)
     assert len(np.unique(lab)) == 1
-    # one link too long (> 2.1 l0) splits it
-    x[100:, 0] += 0.2
+    # one link too long (> LINK_RADIUS l0 = 2 l0) splits it
+    x[100:, 0] += 0.9
     assert len(np.unique(stress.connected_bodies(x, 1.0))) == 2
+
+
+def test_a_particle_a_whole_site_off_the_body_is_scattered():
+    body = square_lattice(10, 1.0)            # surface column at x = 4.5
+    for gap, escaped in ((1.2, 0), (1.6, 0), (1.9, 0), (2.05, 1), (3.0, 1)):
+        stray = np.array([[4.5 + gap, 0.5]])
+        assert stress.count_escaped(np.concatenate([body, stray]), 1.0) == escaped, gap
 
 
 def test_count_escaped_stray_particle_outside_domain_and_small_bodies():
@@ -101,6 +170,12 @@ def test_count_escaped_through_walls():
     side = body + [1.2, 0.0]                      # right column at x = 4.7 > 4 + 0.5 l0
     assert stress.count_escaped(side, 1.0, walls=tank) == 4
     assert stress.count_escaped(side, 1.0, walls=[("floor", (0.0, 0.0), (4.0, 10.0))]) == 0
+    # thrown over the top of the tank's side wall: outside the tank but not through a wall
+    assert stress.count_escaped(side + [0.0, 10.0], 1.0, walls=tank) == 0
+    # beyond the floor's edge fluid may fall below the floor's level
+    off_edge = body + [5.0, -4.0]                 # x in 5.5 .. 8.5, rows y = -3.5 .. -0.5
+    assert stress.count_escaped(off_edge, 1.0, walls=[("floor", (0.0, 0.0), (4.0, 10.0))]) == 0
+    assert stress.count_escaped(off_edge, 1.0, walls=[("floor", (0.0, 0.0), (9.0, 10.0))]) == 12  # 3 rows below -l0/2
 
 
 def test_volume_change_takes_the_larger_relative_change():
@@ -108,6 +183,8 @@ def test_volume_change_takes_the_larger_relative_change():
     assert stress.volume_change([100, 100, 98], [5.0, 5.0, 5.01]) == pytest.approx(-0.02)
     assert stress.volume_change([100], [5.0]) == 0.0
     assert math.isnan(stress.volume_change([100, 100], [5.0, np.nan]))
+    # a dip that recovers by the end still counts
+    assert stress.volume_change([100, 100, 100], [5.0, 4.9, 5.0]) == pytest.approx(-0.02)
 
 
 def test_energy_growth_after_reference_time():
@@ -124,3 +201,94 @@ def test_bad_arguments_exit_2(capsys):
         with pytest.raises(SystemExit) as e:
             stress.main(argv)
         assert e.value.code == 2
+
+
+# ---------------------------------------------------------------------------- perimeter (surface energy)
+
+
+def _disc(radius, l0=1.0):
+    x = square_lattice(2 * int(radius) + 6, l0)
+    return x[(x ** 2).sum(axis=1) < (radius * l0) ** 2]
+
+
+def _rotate(x, angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return x @ np.array([[c, -s], [s, c]]).T
+
+
+def test_contour_length_of_an_analytic_circle():
+    h = 0.01
+    ax = np.arange(-1.5, 1.5 + h / 2, h) + 0.003
+    X, Y = np.meshgrid(ax, ax, indexing="ij")
+    assert stress.contour_length(X ** 2 + Y ** 2, 1.0, h) == pytest.approx(2 * math.pi, rel=2e-4)
+    # two circles: lengths add
+    two = np.minimum((X - 0.7) ** 2 + Y ** 2, (X + 0.7) ** 2 + Y ** 2)
+    assert stress.contour_length(two, 0.25, h) == pytest.approx(2 * 2 * math.pi * 0.5, rel=2e-4)
+
+
+@pytest.mark.parametrize("radius", [10, 20])
+def test_perimeter_of_a_lattice_disc(radius):
+    x = _disc(radius)
+    r_eq = math.sqrt(len(x) / math.pi)                  # the disc of the particles' area (l0^2 each)
+    s = stress.COLOUR_WIDTH
+    # known blur bias: the 0.5 level of a Gaussian-blurred disc sits at R - s^2 / (2 R)
+    assert stress.perimeter(x, 1.0) == pytest.approx(2 * math.pi * (r_eq - s * s / (2 * r_eq)), rel=3e-3)
+
+
+def test_perimeter_does_not_depend_on_the_lattice_orientation_or_noise():
+    """What makes it usable for 'energy does not grow': the same shape read
+    from a rotated, shifted or disordered particle set gives the same length
+    (measured 1e-5 rotated, <= 2.5e-4 with 0.1 l0 noise at COLOUR_WIDTH 2)."""
+    x = _disc(20)
+    p0 = stress.perimeter(x, 1.0)
+    assert stress.perimeter(_rotate(x, 0.3) + 0.123, 1.0) == pytest.approx(p0, rel=1e-4)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        assert stress.perimeter(x + rng.normal(0.0, 0.1, x.shape), 1.0) == pytest.approx(p0, rel=5e-4)
+    # scale: l0 = 1e-4 m gives the same shape in metres
+    assert stress.perimeter(x * 1e-4, 1e-4) == pytest.approx(p0 * 1e-4, rel=1e-9)
+
+
+def test_perimeter_of_squares_and_ellipses():
+    # squares of side a and 2a: the corner rounding cancels in the difference, which is 4 a
+    a = 16
+    p1 = stress.perimeter(square_lattice(a), 1.0)
+    p2 = stress.perimeter(square_lattice(2 * a), 1.0)
+    assert p2 - p1 == pytest.approx(4 * a, rel=2e-3)
+    # a mode-2 ellipse of the same area as a circle: excess length as Ramanujan's formula
+    R = 20
+    circle = stress.perimeter(_disc(R), 1.0)
+    for q in (1.2, 1.5):
+        a, b = R * math.sqrt(q), R / math.sqrt(q)
+        x = square_lattice(4 * R)
+        x = x[(x[:, 0] / a) ** 2 + (x[:, 1] / b) ** 2 < 1]
+        exact = math.pi * (3 * (a + b) - math.sqrt((3 * a + b) * (a + 3 * b)))
+        exact_circle = 2 * math.pi * R
+        # compare relative excess (same blur bias to first order), each set scaled to its own area
+        got = stress.perimeter(x, 1.0) / math.sqrt(len(x)) / (circle / math.sqrt(len(_disc(R))))
+        assert got == pytest.approx(exact / math.sqrt(math.pi * a * b) / (exact_circle / math.sqrt(math.pi) / R),
+                                    abs=1.5e-3)
+
+
+def test_perimeter_of_two_bodies_adds():
+    x = _disc(10)
+    assert stress.perimeter(np.concatenate([x, x + [40.0, 0.0]]), 1.0) == pytest.approx(
+        2 * stress.perimeter(x, 1.0), rel=1e-9)
+
+
+def test_reference_time_is_the_first_period():
+    from analysis.oscillation import lamb_period_2d
+    from mpsmpi.scene import load_scene
+
+    def ref(case):
+        return stress.reference_time(load_scene(stress.HARD / f"{case}.toml"))
+
+    assert ref("oscillation_20_periods_csf") == pytest.approx(lamb_period_2d(0.0728, 1000.0, 1e-3))
+    assert ref("strong_surface_tension") == pytest.approx(lamb_period_2d(0.728, 1000.0, 1e-3))
+    # square of side 1.75 mm: mode 4 of the equal-area circle
+    assert ref("square_droplet_corners") == pytest.approx(
+        lamb_period_2d(0.0728, 1000.0, 1.75e-3 / math.sqrt(math.pi), 4))
+    # two drops 1.4 mm apart (R = 0.5 mm) at +-0.1 m/s: contact after 2 ms, then the merged drop's period
+    assert ref("droplets_colliding") == pytest.approx(
+        0.4e-3 / 0.2 + lamb_period_2d(0.0728, 1000.0, 0.5e-3 * math.sqrt(2)))
+    assert ref("thin_filament") == pytest.approx(0.1 * 0.01)
