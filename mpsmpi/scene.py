@@ -61,9 +61,12 @@ class SurfaceTension:
     smoothing: int = 4            # passes of curvature smoothing over surface neighbours (CSF)
     curvature: str = "fit"        # CSF curvature: "fit" (surface-particle fit) | "count" (n_st, SPEC)
     fit_radius: float = 4.0       # / l0, radius of the surface fit
+    fit_points: str = "all"       # CSF fit points: "all" flagged surface particles | "outer" (outermost layer)
     coupling: str = "pressure"    # CSF: "pressure" (P = sigma kappa on the surface) | "force" (body force)
     rs: float = 3.1               # potential cut-off radius / l0
     scaling: str = "plain"        # potential: "plain" (calibrated pair force) | "ishii" (study eq. 14)
+    noise_filter: float = 0.0     # potential: fraction of the non-linear velocity residual removed per step
+    conserve_momentum: bool = False  # potential: restore the fluid momentum every step (free drops only)
 
 
 @dataclass(frozen=True)
@@ -319,13 +322,17 @@ def _surface_tension(t):
         smoothing=t.number("smoothing", 4, nonneg=True, integer=True),
         curvature=t.string("curvature", "fit", choices=("fit", "count")),
         fit_radius=t.number("fit_radius", 4.0, lo=2.0, hi=6.0),
+        fit_points=t.string("fit_points", "all", choices=("all", "outer")),
         coupling=t.string("coupling", "pressure", choices=("pressure", "force")),
         rs=t.number("rs", 3.1, lo=1.5, hi=6.0),
         scaling=t.string("scaling", "plain", choices=("plain", "ishii")),
+        noise_filter=t.number("noise_filter", 0.0, nonneg=True, hi=1.0),
+        conserve_momentum=t.boolean("conserve_momentum", False),
     )
-    if s.model == "csf" and (t.has("rs") or t.has("scaling")):
-        raise t.err("rs" if t.has("rs") else "scaling", "applies to model = 'potential' only")
-    for k in ("re_st", "smoothing", "curvature", "fit_radius", "coupling"):
+    for k in ("rs", "scaling", "noise_filter", "conserve_momentum"):
+        if s.model == "csf" and t.has(k):
+            raise t.err(k, "applies to model = 'potential' only")
+    for k in ("re_st", "smoothing", "curvature", "fit_radius", "fit_points", "coupling"):
         if s.model == "potential" and t.has(k):
             raise t.err(k, "applies to model = 'csf' only")
     t.done()
@@ -528,6 +535,9 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
     walls = _array_of_tables(root, "wall", _wall, dim, required=False)
     root.done()
 
+    if surface_tension is not None and surface_tension.conserve_momentum and (walls or gravity is not None):
+        raise SceneError(path, "surface_tension.conserve_momentum",
+                         "only for a free fluid (no [[wall]], no [gravity]): walls and gravity change the momentum")
     if wetting is not None and surface_tension is None:
         raise SceneError(path, "wetting", "needs the surface_tension effect (wetting corrects its direction)")
     if wetting is not None and not walls:

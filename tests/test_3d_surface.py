@@ -109,9 +109,11 @@ def test_potential_coefficient_3d_is_0_0756_sigma_over_l0():
     assert C * S / 1e-8 == pytest.approx(2 * 0.0728)
 
 
-def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure():
+@pytest.mark.parametrize("fit_points", ["all", "outer"])
+def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_points):
     """The SurfaceTension effect on a static 3D lattice sphere sets P = sigma kappa
-    on the surface: mean 2 sigma / R within 5 %."""
+    on the surface: mean 2 sigma / R within 5 % (both fit-point choices; with
+    "outer" the particles under the outer layer carry its curvature too)."""
     from mpi4py import MPI
 
     from mpsmpi.scene import parse_scene
@@ -121,7 +123,7 @@ def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure():
     R, l0, sigma = 1e-3, 1e-4, 0.0728
     sc = parse_scene({"name": "s", "dim": 3, "l0": l0,
                       "domain": {"lo": [-2e-3] * 3, "hi": [2e-3] * 3}, "time": {"t_end": 1e-3, "dt_max": 1e-5},
-                      "surface_tension": {"model": "csf", "sigma": sigma},
+                      "surface_tension": {"model": "csf", "sigma": sigma, "fit_points": fit_points},
                       "fluid": [{"shape": "sphere", "center": [0.0, 0.0, 0.0], "radius": R}]})
     sim = Simulation(sc, MPI.COMM_SELF)
     try:
@@ -137,7 +139,55 @@ def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure():
     finally:
         sim.ppe.destroy()
     jump = p_surf[surface].mean()
-    print(f"\n3D effect: mean surface pressure {jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa")
+    print(f"\n3D effect ({fit_points}): mean surface pressure {jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa, "
+          f"min {p_surf[surface].min():.1f}")
     assert abs(jump - 2 * sigma / R) / (2 * sigma / R) < 0.05
+    assert p_surf[surface].min() > 0.5 * 2 * sigma / R    # every flagged particle carries a Laplace jump
     assert np.all(p_surf[~surface] == 0)
     assert math.isfinite(st.diag_sum["surface_energy"]) and st.diag_sum["surface_energy"] > 0
+
+
+@pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (0.3, 0.1, 0.6)])
+def test_outer_fit_follows_a_stretched_spheroid_with_a_thickened_polar_shell(centre):
+    """R/l0 = 10 sphere strained to a prolate spheroid (a/b = e^0.3 = 1.35, the 3D
+    mode-2 strain), flagged shell thickened to 2-2.5 l0 in the polar caps as in
+    the moving drop (docs/3d.md). Measured (4 smoothing passes): the all-point
+    fit's pole-equator curvature difference falls from 0.84 of exact (one layer)
+    to 0.05-0.46 (thick shell); the outer-point fit reads 0.70-0.76 with or
+    without the shell, pole kappa 0.91-0.94 of exact."""
+    from tests.test_surface_kernels import _stretched_drop_curvature
+    r0, _ = _stretched_drop_curvature(3, 10, 0.2, centre, 0.0, outer=True)
+    for shell in (2.0, 2.5):
+        r_all, _ = _stretched_drop_curvature(3, 10, 0.2, centre, shell, outer=False)
+        r_out, pole_out = _stretched_drop_curvature(3, 10, 0.2, centre, shell, outer=True)
+        print(f"\ncentre {centre} shell {shell} l0: pole-equator difference / exact: all points {r_all:.3f}, "
+              f"outer points {r_out:.3f} (one layer {r0:.3f}); outer pole kappa / exact {pole_out:.3f}")
+        assert abs(r_out - r0) < 0.1          # the outer fit does not see the shell's thickness
+        assert r_out > 0.6
+        assert abs(pole_out - 1.0) < 0.1
+        assert r_all < 0.5                    # the bias the outer points remove (the test sees it)
+
+
+def test_outermost_surface_is_one_lattice_layer_on_3d_planes():
+    """On lattice planes of normal (0,0,1), (0,1,1), (1,1,1) the outer points are
+    one layer: within max|n_a| l0 of the top (the column step along the dominant axis)."""
+    from mpsmpi.kernels.curvature_fit import outermost_surface
+    for nv in [(0, 0, 1), (0, 1, 1), (1, 1, 1), (0.2, 0.5, 1.0)]:
+        nv = np.asarray(nv, float) / np.linalg.norm(nv)
+        p = ls.lattice_offsets(3, 12)
+        p = p[(p @ nv <= 0.0) & (p @ nv > -6)]
+        t1 = np.cross(nv, [1.0, 0, 0] if abs(nv[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(nv, t1)
+        p = np.ascontiguousarray(p[(np.abs(p @ t1) < 9) & (np.abs(p @ t2) < 9)])
+        surf, normal, _ = _fit_pipeline(p, smoothing=0)
+        n = len(p)
+        ptr, idx = build_neighbour_list(p, np.arange(n), n, FIT_RADIUS * (1 + 1e-9))
+        pts = np.zeros(n, np.bool_)
+        outermost_surface(p, np.zeros(n, np.int8), ptr, idx, normal, surf, 0.5, 0.85, pts)
+        h = p @ nv
+        win = (np.abs(p @ t1) < 4) & (np.abs(p @ t2) < 4) & (h > -4)
+        print(f"\nplane n = {nv.round(3)}: {surf[win].sum()} flagged, {pts[win].sum()} outer, depth range "
+              f"{h.max() - h[pts & win].min():.3f} l0")
+        assert pts[win].sum() > 10
+        assert h.max() - h[pts & win].min() < np.abs(nv).max() + 1e-9

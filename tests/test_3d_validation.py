@@ -69,7 +69,9 @@ def test_3d_dam_break_front_within_10_percent_of_martin_moyce(tmp_path):
 
 @pytest.mark.xfail(reason="measured (R/l0 = 6, 1 rank): the deformation is still growing at 1.3 T/4 "
                           "(0.223 at 2.70 ms, T/4 = 2.06 ms); R/l0 = 10 (validate case) peaks at 3.3 ms and stays at "
-                          "0.18-0.195 to 7 ms: the fitted curvature loses its P2 part on the moving drop (docs/3d.md)", strict=False)
+                          "0.18-0.195 to 7 ms: the fitted curvature loses its P2 part on the moving drop; with "
+                          "fit_points='outer' (fit radius 4 / 5) it peaks at 2.6 / 2.5 ms but oscillates about a "
+                          "prolate shape, minimum 0.140 / 0.108 at 4.5 / 4.9 ms (docs/3d.md)", strict=False)
 def test_3d_csf_drop_reaches_its_first_deformation_maximum_at_a_quarter_lamb_period():
     """Short form of the droplet_oscillation_3d target (period within 5 %): the
     mode-2 deformation started by the potential flow peaks at T/4 (R/l0 = 6,

@@ -3,6 +3,8 @@
 Static lattice geometries only (no time stepping). Measured numbers are printed
 (run with ``-s``) and recorded in docs/surface_tension.md.
 """
+import math
+
 import numpy as np
 import pytest
 
@@ -447,3 +449,101 @@ def test_young_contact_curvature_reads_the_wedge_angle_and_vanishes_at_theta0(ti
     dk = np.zeros(n)
     young_contact_curvature(th_w, psi, np.radians(mean), dk)
     assert abs(dk[right].sum()) < 1e-9 * np.abs(dk[right]).sum() + 1e-12
+
+
+# ---------------------------------------------------------------------------
+# outer-layer fit points (kernels.curvature_fit.outermost_surface), issue 3/7
+
+
+def _stretched_drop_curvature(d, R, stretch, centre, shell, outer, smoothing=4):
+    """Fitted curvature of an affinely stretched lattice drop (the mode-2 strain
+    x e^s, y e^-s in 2D; x e^s, (y, z) e^(-s/2) in 3D: an ellipse/spheroid)
+    whose flagged surface shell is thickened to ``shell`` l0 in the polar caps
+    (|cos t| > 0.8), as the stretching flow does in the moving drop (docs/3d.md).
+    Returns (pole-equator curvature difference / exact, pole kappa / exact)."""
+    from mpsmpi.kernels.curvature_fit import (colour_normal, fitted_curvature_points, outermost_surface,
+                                              spread_from_points)
+    c = np.asarray(centre, float)
+    p = ls.lattice_offsets(d, int(R) + 3)
+    p = p[np.linalg.norm(p - c, axis=1) <= R] - c
+    f = np.array([math.exp(stretch)] + [math.exp(-stretch if d == 2 else -stretch / 2)] * (d - 1))
+    p = np.ascontiguousarray(p * f)
+    ax = R * f
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, 4.0 * (1 + 1e-9))
+    pnd = np.zeros(n)
+    number_density(p, kind, ptr, idx, 2.1, np.array([True, False, False]), pnd)
+    surf = pnd < 0.97 * lattice_constants(d, 2.1)[0]
+    # exact curvature at the ellipse/spheroid point of the same parameter angle t
+    a, b = ax[0], ax[1]
+    rho = np.linalg.norm(p[:, 1:], axis=1)
+    t = np.arctan2(rho / b, p[:, 0] / a)
+    q = np.sqrt(a ** 2 * np.sin(t) ** 2 + b ** 2 * np.cos(t) ** 2)
+    k_exact = a * b / q ** 3 + (a / (b * q) if d == 3 else 0.0)
+    F = ((p / ax) ** 2).sum(1)
+    depth = (1 - F) / np.maximum(np.linalg.norm(2 * p / ax ** 2, axis=1), 1e-12)
+    surf |= (np.abs(np.cos(t)) > 0.8) & (depth < shell)
+    nrm = np.zeros((n, d))
+    colour_normal(p, kind, ptr, idx, 3.1, np.array([True, False, False]), surf, nrm)
+    pts = surf.copy()
+    if outer:
+        outermost_surface(p, kind, ptr, idx, nrm, surf, 0.5, 0.85, pts)
+    k = np.zeros(n)
+    fitted_curvature_points(p, ptr, idx, nrm, pts, pts, 4.0, 2.0, np.zeros((n, 0, d)), np.zeros(n, np.int64), k,
+                            np.zeros((n, d)))
+    for _ in range(smoothing):          # the effect's pipeline: smooth over the points, hand down to the rest
+        ks = np.zeros(n)
+        csf.smooth_on_surface(p, ptr, idx, k, pts, 3.1, ks)
+        k = np.where(pts, ks, 0.0)
+    ks = np.zeros(n)
+    spread_from_points(p, ptr, idx, k, surf, pts, 3.1, ks)
+    k = np.where(pts, k, ks)
+    cs = np.abs(np.cos(t[surf]))
+    pole, eq = cs > 0.9, cs < 0.3
+    kk, ke = k[surf], k_exact[surf]
+    return ((kk[pole].mean() - kk[eq].mean()) / (ke[pole].mean() - ke[eq].mean()),
+            kk[pole].mean() / ke[pole].mean())
+
+
+@pytest.mark.parametrize("angle", [0.0, 18.0, 30.0, 45.0, 63.0])
+def test_outermost_surface_is_one_lattice_layer_on_2d_planes(angle):
+    from mpsmpi.kernels.curvature_fit import colour_normal, outermost_surface
+    p, nv, tv = half_plane(angle, offset=0.0)
+    p = np.ascontiguousarray(p / L0)
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, 4.0)
+    pnd = np.zeros(n)
+    number_density(p, kind, ptr, idx, 2.1, np.array([True, False, False]), pnd)
+    h = p @ nv
+    lat = p @ tv
+    surf = (pnd < 0.97 * lattice_constants(2, 2.1)[0]) & (h > h.max() - 3)
+    nrm = np.zeros((n, 2))
+    colour_normal(p, kind, ptr, idx, 3.1, np.array([True, False, False]), surf, nrm)
+    pts = np.zeros(n, np.bool_)
+    outermost_surface(p, kind, ptr, idx, nrm, surf, 0.5, 0.85, pts)
+    win = np.abs(lat) < 8
+    # the outermost layer: the top of each lattice column along the dominant normal axis, so within
+    # max|n_a| l0 (the column step) below the highest particle
+    print(f"\nangle {angle}: {surf[win].sum()} flagged, {pts[win].sum()} outer, depth range "
+          f"{h.max() - h[pts & win].min():.3f} l0")
+    assert pts[win].sum() > 0
+    assert h.max() - h[pts & win].min() < np.abs(nv).max() + 1e-9
+    assert (h[win & surf & ~pts] < h.max() - 0.49).all()
+
+
+@pytest.mark.parametrize("centre", [(0.0, 0.0), (0.3, 0.1)])
+def test_outer_fit_follows_a_stretched_ellipse_with_a_thickened_polar_shell(centre):
+    """R/l0 = 20, a/b = e^0.34 = 1.40; exact pole-equator curvature difference known.
+    Measured: the all-point fit reads 0.43-0.59 of it with a 2-2.5 l0 polar shell
+    (0.88-1.11 with one layer); the outer-point fit 0.99-1.12 with or without."""
+    for shell in (0.0, 2.0, 2.5):
+        r_all, _ = _stretched_drop_curvature(2, 20, 0.17, centre, shell, outer=False)
+        r_out, pole_out = _stretched_drop_curvature(2, 20, 0.17, centre, shell, outer=True)
+        print(f"\ncentre {centre} shell {shell} l0: pole-equator difference / exact: all points {r_all:.3f}, "
+              f"outer points {r_out:.3f} (pole kappa / exact {pole_out:.3f})")
+        assert abs(r_out - 1.0) < 0.15
+        assert abs(pole_out - 1.0) < 0.06
+        if shell > 0:
+            assert r_all < 0.65          # the bias the outer points remove (the test sees it)

@@ -104,8 +104,9 @@ def test_csf_droplet_is_stable_for_several_periods_and_has_lamb_period():
     assert abs(fit["period"] - T) / T <= 0.03
 
 
-@pytest.mark.xfail(reason="measured: the pair-potential drop (R/l0 = 10) diverges within the first period "
-                          "(cohesive pressure ~2 sigma/l0 against a PPE with P = 0 on the surface)", strict=False)
+@pytest.mark.xfail(reason="measured (plain pair potential, R/l0 = 10, 2.2 periods): no divergence, energy "
+                          "+0.8 % after 1 period, but period 11.89 ms vs 9.524 (+25 %) and velocity noise "
+                          "0.46 m/s (mode 0.05); docs/surface_tension.md 3.3", strict=False)
 def test_potential_droplet_is_stable_for_several_periods_and_has_lamb_period():
     t, dfm, energy, T = _run_droplet("potential", 2.2)
     after = energy[t > T]
@@ -206,3 +207,103 @@ def test_contact_angle_of_a_gravity_shaped_drop(theta):
     assert full < theta  # the flattened cap reads low
     assert abs(lower - theta) < abs(full - theta)
     assert abs(lower - theta) <= 5.0
+
+
+# ---------------------------------------------------------------- pair potential (Model B) stabilisers
+
+def test_linear_velocity_residual_passes_linear_fields_and_catches_noise():
+    from mpsmpi.kernels.potential import linear_velocity_residual
+
+    pos = _lattice_disc(8, 0.0)
+    n = len(pos)
+    ptr, idx = build_neighbour_list(pos, np.arange(n), n, 2.2)
+    kind = np.zeros(n, np.int8)
+    mask, sel = np.array([True, False, False]), np.ones(n, bool)
+    # translation + rotation + the mode-2 strain: exact, also at the one-sided surface
+    lin = np.ascontiguousarray(np.stack([1.0 + pos[:, 0] + 0.3 * pos[:, 1], -0.3 * pos[:, 0] - pos[:, 1]], 1))
+    out = np.zeros((n, 2))
+    linear_velocity_residual(pos, lin, kind, ptr, idx, 2.1, mask, sel, out)
+    assert np.abs(out).max() < 1e-12
+    noise = np.random.default_rng(1).normal(0.0, 0.1, (n, 2))
+    linear_velocity_residual(pos, lin + noise, kind, ptr, idx, 2.1, mask, sel, out)
+    # most of white particle-scale noise is residual (the fit over ~14 points absorbs the rest)
+    assert 0.6 < (out * noise).sum() / (noise * noise).sum() < 1.0
+
+
+def test_virial_pressure_of_a_bulk_lattice_is_the_flat_surface_pressure():
+    """The pair forces' virial in the bulk is the cohesive pressure p_flat that the
+    PPE must carry (2.06 sigma/l0 at rs = 3.1 l0); surface layers carry less."""
+    from mpsmpi.kernels.potential import potential_virial_pressure
+    from mpsmpi.lattice_sums import potential_coefficient, potential_flat_pressure
+
+    ax = np.arange(-15, 16, dtype=float)
+    X, Y = np.meshgrid(ax, np.arange(-12, 1, dtype=float))
+    pos = np.ascontiguousarray(np.stack([X.ravel(), Y.ravel()], 1))
+    n = len(pos)
+    ptr, idx = build_neighbour_list(pos, np.arange(n), n, 3.2)
+    C = potential_coefficient(1.0, 1.0, 3.1, 2)
+    pv = np.zeros(n)
+    potential_virial_pressure(pos, np.zeros(n, np.int8), ptr, idx, 1.0, 3.1, np.array([C, 0.0, 0.0]),
+                              np.ones(n, bool), pv)
+    p_flat = potential_flat_pressure(2, 3.1, C, 1.0)
+    deep = (pos[:, 1] <= -4) & (pos[:, 1] >= -8) & (np.abs(pos[:, 0]) < 10)
+    top = (pos[:, 1] == 0) & (np.abs(pos[:, 0]) < 10)
+    assert np.allclose(pv[deep], p_flat, rtol=1e-12)
+    assert 0.5 * p_flat < pv[top].mean() < 0.65 * p_flat        # measured 1.17 / 2.06 = 0.57
+
+
+def _run_potential_droplet(periods, overrides, l0=1e-4, check_every=100):
+    """Pair-potential drop (R/l0 = 10): time, deformation, kinetic + surface energy,
+    max speed, net fluid momentum per particle, and whether a particle scattered
+    (no fluid neighbour within 1.6 l0) at any check."""
+    sc = load_scene("jobs/droplet_oscillation.toml", {"l0": l0, "surface_tension.model": "potential",
+                                                      "time.t_end": 0.05, **overrides})
+    R, sig, rho = 1e-3, sc.surface_tension.sigma, sc.material.density
+    T = damped_period(lamb_period_2d(sig, rho, R), viscous_damping_2d(sc.viscosity.nu, R))
+    sim = Simulation(sc, MPI.COMM_SELF)
+    rows, scattered = [], False
+    try:
+        while sim.t < periods * T:
+            sim.step()
+            p = sim.parts
+            fl = p.kind == 0
+            rows.append((sim.t, sim.diag["deformation"], sim.diag["kinetic_energy"] + sim.diag["surface_energy"],
+                         sim.diag["max_speed"], float(np.abs(p.vel[fl].mean(axis=0)).max())))
+            if sim.step_no % check_every == 0:
+                q = np.ascontiguousarray(p.pos[fl])
+                ptr, _ = build_neighbour_list(q, np.arange(len(q)), len(q), 1.6 * l0)
+                scattered |= bool((np.diff(ptr) == 0).any())
+    finally:
+        sim.ppe.destroy()
+    return np.array(rows), T, scattered
+
+
+STABILISED = {"surface_tension.noise_filter": 0.3, "surface_tension.conserve_momentum": True}
+
+
+def test_stabilised_potential_droplet_stays_together_and_quiet():
+    """noise_filter = 0.3 + conserve_momentum (R/l0 = 10, 2 periods): no scattering,
+    max speed after the first period below 2x the mode's 0.05 m/s, net momentum at
+    round-off, kinetic + surface energy at 2T not above its value at T.
+    Measured: max speed 0.35 / 0.12 / 0.076 / 0.046 m/s in [0, 1 ms] / [1, 2 ms] /
+    [2 ms, T] / [T, 2T] (plain model: 0.44 / 0.26 / 0.44 / 0.46), net momentum per
+    particle 2e-16 m/s (plain: 4e-2, the drop drifts), E(2T)/E(T) = 0.992 (plain 0.991)."""
+    rows, T, scattered = _run_potential_droplet(2.0, STABILISED)
+    t, energy, vmax, mom = rows[:, 0], rows[:, 2], rows[:, 3], rows[:, 4]
+    assert np.isfinite(rows).all() and not scattered
+    assert vmax[t > T].max() < 0.1
+    assert mom.max() < 1e-9
+    assert energy[-1] <= energy[np.searchsorted(t, T)]
+
+
+@pytest.mark.xfail(reason="measured (R/l0 = 10, noise_filter 0.3, conserve_momentum): quiet but not an "
+                          "oscillation: the filtered drop behaves like a lattice solid (deformation creeps to "
+                          "+0.1 and stays; fitted period 17.6 ms vs 9.524), energy +2.7 % after 1 period",
+                   strict=False)
+def test_stabilised_potential_droplet_has_lamb_period():
+    rows, T, _ = _run_potential_droplet(2.2, STABILISED, check_every=10 ** 9)
+    t, dfm, energy = rows[:, 0], rows[:, 1], rows[:, 2]
+    after = energy[t > T]
+    fit = fit_damped_oscillation(t, dfm)
+    assert (after.max() - after[0]) / after[0] <= 0.01
+    assert abs(fit["period"] - T) / T <= 0.03

@@ -14,6 +14,10 @@ Model B, inter-particle potential (Kondo et al. 2007; SPEC.md):
 on every fluid particle, C from Bakker's flat-plane sum (``lattice_sums``).
 ``scaling = "ishii"`` applies the study's eq. (14) instead (our reading is in
 docs/surface_tension.md; kept to reproduce the study, not recommended).
+Stabilisers (docs/surface_tension.md 3.3, off by default): ``noise_filter``
+removes a fraction of each particle's deviation from the local linear fit of
+the velocity field, ``conserve_momentum`` restores the free fluid's momentum
+that the MPS pressure gradient does not conserve at P ~ 2 sigma/l0.
 
 Wetting (static contact angle theta_0):
 * CSF, pressure coupling (default): surface particles within re_st of a wall
@@ -43,7 +47,8 @@ from . import Effect
 from ..kernels import DUMMY, FLUID, WALL
 from ..kernels import csf as K
 from ..kernels import potential as KP
-from ..kernels.curvature_fit import (colour_normal, fitted_curvature_normal, local_contact_angle, nearest_wall,
+from ..kernels.curvature_fit import (colour_normal, fitted_curvature_normal, fitted_curvature_points,
+                                     local_contact_angle, nearest_wall, outermost_surface, spread_from_points,
                                      young_contact_curvature)
 from ..lattice_sums import potential_coefficient
 
@@ -118,6 +123,9 @@ class SurfaceTension(Effect):
             c_fw = C * (1 + math.cos(math.radians(self.wetting.contact_angle))) / 2 if self.wetting else 0.0
             self.coef = np.array([C, c_fw, 0.0])
             self.C = C
+            if params.noise_filter > 0:
+                self.radius = max(self.radius, 2.1 * scene.l0)
+            self._momentum = None
             if params.scaling == "ishii":
                 self.consts = K.csf_constants(ctx.dim, 3.1, beta=scene.surface.beta, re_pnd=scene.kernel.re_pnd)
                 self.radius = max(self.radius, K.required_list_radius(3.1 * scene.l0, scene.l0))
@@ -173,16 +181,29 @@ class SurfaceTension(Effect):
             n_ghost = np.zeros(state.n_own, np.int64)
             kappa = np.zeros(state.n_own)
             nfit = np.zeros((state.n_own, self.d))
-            fitted_curvature_normal(state.pos, state.ptr, state.idx, normal_all, surface_local,
-                                    self.p.fit_radius * self.l0, 2.0 / self.l0, ghosts, n_ghost, kappa, nfit)
+            if self.p.fit_points == "outer":
+                pts_all = self._outer_points(state, normal, sel)
+                fitted_curvature_points(state.pos, state.ptr, state.idx, normal_all, pts_all, pts_all,
+                                        self.p.fit_radius * self.l0, 2.0 / self.l0, ghosts, n_ghost, kappa, nfit)
+                nfit[~pts_all[: state.n_own]] = normal[~pts_all[: state.n_own]]
+            else:
+                fitted_curvature_normal(state.pos, state.ptr, state.idx, normal_all, surface_local,
+                                        self.p.fit_radius * self.l0, 2.0 / self.l0, ghosts, n_ghost, kappa, nfit)
             out["normal"] = normal
         else:
             kappa = out["kappa"]
+        # with outer fit points the smoothing runs over the outer layer, which then hands its curvature down
+        smooth_sel = pts_all if nfit is not None and self.p.fit_points == "outer" else surface_local
         for _ in range(self.p.smoothing):
             kfull = state.halo_values(kappa)
             ks = np.zeros(state.n_own)
-            K.smooth_on_surface(state.pos, state.ptr, state.idx, kfull, surface_local, self.consts.re_st * self.l0, ks)
-            kappa = np.where(sel, ks, 0.0)
+            K.smooth_on_surface(state.pos, state.ptr, state.idx, kfull, smooth_sel, self.consts.re_st * self.l0, ks)
+            kappa = np.where(smooth_sel[: state.n_own], ks, 0.0)
+        if smooth_sel is not surface_local:
+            ks = np.zeros(state.n_own)
+            spread_from_points(state.pos, state.ptr, state.idx, state.halo_values(kappa), surface_local, smooth_sel,
+                               self.consts.re_st * self.l0, ks)
+            kappa = np.where(smooth_sel[: state.n_own], kappa, ks)
         if young and self.wetting is not None:
             if nfit is None:
                 nfit = out["normal"]
@@ -195,6 +216,14 @@ class SurfaceTension(Effect):
             young_contact_curvature(th_w, psi, math.radians(self.wetting.contact_angle), dk)
             kappa = kappa + dk
         return out, kappa
+
+    def _outer_points(self, state, normal, sel):
+        """Halo-covered mask of the outermost surface particles (``outermost_surface``,
+        depth l0/2, width 0.85 l0): the fit points of ``fit_points = "outer"``."""
+        pts = np.zeros(state.n_own, np.bool_)
+        outermost_surface(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
+                          pts)
+        return state.halo_values(pts.astype(np.float64)) > 0.5
 
     def _csf(self, state, acc):
         n = state.n_own
@@ -220,6 +249,9 @@ class SurfaceTension(Effect):
         KP.potential_force(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, F)
         e = np.zeros(n)
         KP.potential_energy(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, e)
+        if self.p.conserve_momentum:
+            # fluid momentum at t^n (equal masses: the summed velocity), restored in correct()
+            self._momentum = self._fluid_sum(state, state.vel[:n][fl])
         if self.p.scaling == "plain":
             KP.potential_acceleration(F, self.rho, self.l0, fl, acc)
         else:
@@ -236,6 +268,49 @@ class SurfaceTension(Effect):
             acc[sel] += Fv[sel] / self.rho
         # energy relative to the bulk: a particle with a full neighbourhood has zero surface energy
         state.diag_sum["surface_energy"] = float(e[fl].sum() - fl.sum() * self._bulk_energy())
+
+    def correct(self, state):
+        """Potential-model stabilisers, after the pressure step (docs/surface_tension.md 3.3).
+
+        ``noise_filter = eps``: every fluid particle loses the fraction eps of its
+        deviation from the weighted linear fit of its neighbours' velocities within
+        2.1 l0 (:func:`KP.linear_velocity_residual`). A linear velocity field
+        (translation, rotation, the mode-2 potential flow u = U/R (x, -y)) passes
+        untouched, also at the surface; particle-scale noise loses eps per step.
+        It only removes kinetic energy (a filter, not a viscosity: the viscous
+        Laplacian has no such linear-field exactness at a one-sided surface).
+
+        ``conserve_momentum = true``: the fluid's summed velocity is reset to its
+        value at t^n by a uniform shift. The pair force conserves momentum
+        exactly; the MPS pressure gradient does not, and its error scales with
+        P ~ p_flat = 2.06 sigma/l0: measured, the free drop's net momentum grows
+        ~e-fold per ms from round-off (R/l0 = 10). Only for scenes without walls
+        and gravity (scene.py rejects it otherwise), where momentum is conserved.
+        """
+        if self.p.model != "potential":
+            return
+        n = state.n_own
+        fl = state.kind[:n] == FLUID
+        if self.p.noise_filter > 0:
+            state.refresh_halo(pos=True, vel=True)
+            res = np.zeros((n, self.d))
+            KP.linear_velocity_residual(state.pos, state.vel, state.kind, state.ptr, state.idx, 2.1 * self.l0,
+                                        MASK_FLUID, fl, res)
+            state.vel[:n][fl] -= self.p.noise_filter * res[fl]
+        if self._momentum is not None:
+            total = self._fluid_sum(state, state.vel[:n][fl])
+            count = self._fluid_sum(state, np.ones((int(fl.sum()), 1)))[0]
+            state.vel[:n][fl] -= (total - self._momentum) / max(count, 1.0)
+
+    @staticmethod
+    def _fluid_sum(state, values):
+        """Column sums of ``values`` over the owned rows of all ranks."""
+        s = values.sum(axis=0)
+        comm = state.plan.comm
+        if comm.Get_size() > 1:
+            from mpi4py import MPI
+            s = comm.allreduce(s, op=MPI.SUM)
+        return np.asarray(s, dtype=np.float64)
 
     def _bulk_energy(self):
         if not hasattr(self, "_e_bulk"):

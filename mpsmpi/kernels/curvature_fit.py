@@ -17,6 +17,9 @@ Curvature (total curvature, 1/R in 2D, 1/R1 + 1/R2 in 3D; > 0 convex):
 in the frame of i (tangents t, normal n) fit the surface particles j within
 ``radius`` (i included) by  eta = a + b.xi + xi^T C xi  with weights
 (1 - r/radius)^2, then  kappa = -2 tr(C) / (1 + |b|^2)^{3/2}  (2D: C = c).
+The fit points are all surface particles, or (option) only the outermost
+layer (``outermost_surface``, ``fitted_curvature_points``), whose curvature
+the particles below it then take (``spread_from_points``).
 """
 import math
 
@@ -101,6 +104,84 @@ def fitted_curvature(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_gh
 
 
 @nb.njit(cache=True)
+def outermost_surface(pos, kind, ptr, idx, normal, surf, depth, width, out):
+    """out_i = surf_i and no fluid particle lies beyond i along its normal:
+    no fluid j with (x_j - x_i).n_i > depth and |(x_j - x_i) - ((x_j - x_i).n_i) n_i| < width (m).
+
+    Why: the PND test flags a shell of surface particles whose thickness
+    follows the local strain (a stretching flow pulls the lattice apart
+    along the normal and flags 2 layers where a compressed surface flags
+    one); a fit through the whole shell then reads its thickness variation
+    as (false) curvature -- on the 3D mode-2 drop it flattened the poles and
+    cancelled the restoring force (docs/3d.md). The particle with nothing
+    beyond it in a cylinder of radius ``width`` along its normal is the top
+    of its lattice column: one layer, whatever the shell's thickness. With
+    depth = l0/2 and width = 0.85 l0 the selected particles lie within
+    max_a |n_a| l0 (the column step along the normal's dominant axis) of the
+    top on 2D planes at any angle and on 3D planes of normal (0,0,1),
+    (0,1,1), (1,1,1) and generic ones (tests/test_surface_kernels.py,
+    tests/test_3d_surface.py). Measured in the mode-2 drops it is not better
+    in 2D and not enough in 3D, so it is the option ``fit_points = "outer"``
+    (docs/surface_tension.md section 0, docs/3d.md).
+    ``normal`` covers the owned particles; halo particles can only be j.
+    """
+    d = pos.shape[1]
+    for i in range(len(ptr) - 1):
+        out[i] = surf[i]
+        if not surf[i]:
+            continue
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if kind[j] != 0:
+                continue
+            eta = 0.0
+            r2 = 0.0
+            for a in range(d):
+                dx = pos[j, a] - pos[i, a]
+                eta += dx * normal[i, a]
+                r2 += dx * dx
+            if eta > depth and r2 - eta * eta < width * width:
+                out[i] = False
+                break
+
+
+@nb.njit(cache=True)
+def spread_from_points(pos, ptr, idx, field, surf, pts, radius, out):
+    """out_i = sum_j w_ij f_j / sum_j w_ij over the points j in ``pts`` within
+    ``radius`` of i (i included if it is a point), w = 1 - r/radius, for every
+    i in ``surf``; 0 where no point is near or i is not in ``surf``.
+
+    Gives the surface particles under the outermost layer the curvature of
+    the outer interface above them. ``field`` and ``pts`` cover the halo.
+    """
+    d = pos.shape[1]
+    r2max = radius * radius
+    for i in range(len(ptr) - 1):
+        out[i] = 0.0
+        if not surf[i]:
+            continue
+        s = 0.0
+        ws = 0.0
+        if pts[i]:
+            s = field[i]
+            ws = 1.0
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if not pts[j]:
+                continue
+            r2 = 0.0
+            for a in range(d):
+                dx = pos[j, a] - pos[i, a]
+                r2 += dx * dx
+            if r2 < r2max:
+                w = 1.0 - math.sqrt(r2) / radius
+                s += w * field[j]
+                ws += w
+        if ws > 0.0:
+            out[i] = s / ws
+
+
+@nb.njit(cache=True)
 def fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_ghost, out, nfit):
     """``fitted_curvature`` that also returns the fitted outward unit normal.
 
@@ -108,6 +189,16 @@ def fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghost
     t) has the surface normal n_fit = (n - b_1 t_1 - b_2 t_2)/|..| at xi = 0:
     the normal of the fitted surface rather than of the (wall-biased) colour.
     Where the fit is degenerate nfit is the colour normal (0 if unselected).
+    """
+    fitted_curvature_points(pos, ptr, idx, normal_all, surf, surf, radius, kmax, ghosts, n_ghost, out, nfit)
+
+
+@nb.njit(cache=True)
+def fitted_curvature_points(pos, ptr, idx, normal_all, surf, pts, radius, kmax, ghosts, n_ghost, out, nfit):
+    """``fitted_curvature_normal`` for the surface particles ``surf`` with
+    the fit points restricted to ``pts`` (e.g. ``outermost_surface``; both
+    cover the halo). A surface particle not in ``pts`` gets the curvature of
+    the fitted surface above it (xi = 0 in its tangent frame).
     """
     d = pos.shape[1]
     nb_ = 3 if d == 2 else 6
@@ -150,7 +241,7 @@ def fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghost
         for q in range(ptr[i] - 1 - ng, ptr[i + 1]):
             is_ghost = q < ptr[i] - 1
             j = i if (q == ptr[i] - 1 or is_ghost) else idx[q]
-            if not is_ghost and not surf[j]:
+            if not is_ghost and not pts[j]:
                 continue
             r2 = 0.0
             xi1 = 0.0

@@ -29,7 +29,9 @@ force (normally the fluid ones); others get 0.
 
 The study's body-force scaling (eq. 14, Ishii & Sugii) and our reading of it
 are documented in ``docs/surface_tension.md`` and in
-:func:`ishii_sugii_force_density`.
+:func:`ishii_sugii_force_density`. :func:`potential_virial_pressure` (the
+cohesive pressure the PPE must carry) and :func:`linear_velocity_residual`
+(the ``noise_filter`` stabiliser) belong to docs/surface_tension.md 3.3.
 """
 import math
 
@@ -189,3 +191,123 @@ def ishii_sugii_force_density(force, sin_mean, S, l0, s_min, sel, out):
         g = S[i] * c * (1.0 / sin_mean[i] - 1.0)
         for a in range(d):
             out[i, a] = g * force[i, a]
+
+
+@nb.njit(cache=True)
+def potential_virial_pressure(pos, kind, ptr, idx, l0, rs, coef, sel, out):
+    """Per-particle pressure of the pair forces (Irving-Kirkwood virial, 1/2 per pair):
+
+        p_c,i = (1/(2 d l0^d)) sum_j coef[kind_j] varphi'(r_ij) r_ij        (Pa)
+
+    the compression the fluid pressure must carry against the cohesion of i's
+    neighbourhood (positive for attraction; per unit depth in 2D the force is
+    N/m and l0^2 the area, so Pa as well). A perfect interior lattice gives
+    the flat-surface cohesive pressure p_flat (lattice_sums.potential_flat_pressure),
+    a particle of a flat surface less, and 0 with no neighbours. Sets ``out``.
+    """
+    d = pos.shape[1]
+    rs2 = rs * rs
+    c0 = 1.0 / (2.0 * d * l0 ** d)
+    for i in range(len(ptr) - 1):
+        out[i] = 0.0
+        if not sel[i]:
+            continue
+        s = 0.0
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            c = coef[kind[j]]
+            if c == 0.0:
+                continue
+            r2 = 0.0
+            for a in range(d):
+                dx = pos[j, a] - pos[i, a]
+                r2 += dx * dx
+            if r2 >= rs2 or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            s += c * dvarphi(r, l0, rs) * r
+        out[i] = c0 * s
+
+
+@nb.njit(cache=True)
+def linear_velocity_residual(pos, vel, kind, ptr, idx, re, mask, sel, out):
+    """out_i = u_i - u_lin(x_i): the particle's deviation from the weighted
+    least-squares linear fit u_lin(x) = a + B (x - x_i) of the velocities of
+    its masked neighbours within ``re`` (and itself), weights w = 1 - r/re
+    (m/s). Zero for any linear velocity field (uniform motion, rigid rotation,
+    the mode-2 potential flow u = U/R (x, -y)), also with a one-sided
+    neighbourhood; what remains is the particle-scale noise. Needs >= d+1
+    non-collinear points, else 0. Sets ``out`` (n_own, d)."""
+    d = pos.shape[1]
+    m = d + 1
+    re2 = re * re
+    for i in range(len(ptr) - 1):
+        for a in range(d):
+            out[i, a] = 0.0
+        if not sel[i]:
+            continue
+        M = np.zeros((m, m))
+        rhs = np.zeros((m, d))
+        # self, weight 1
+        M[0, 0] += 1.0
+        for a in range(d):
+            rhs[0, a] += vel[i, a]
+        phi = np.zeros(m)
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            if not mask[kind[j]]:
+                continue
+            r2 = 0.0
+            for a in range(d):
+                dx = pos[j, a] - pos[i, a]
+                r2 += dx * dx
+            if r2 >= re2 or r2 == 0.0:
+                continue
+            w = 1.0 - math.sqrt(r2) / re
+            phi[0] = 1.0
+            for a in range(d):
+                phi[a + 1] = (pos[j, a] - pos[i, a]) / re
+            for k in range(m):
+                for l in range(m):
+                    M[k, l] += w * phi[k] * phi[l]
+                for a in range(d):
+                    rhs[k, a] += w * phi[k] * vel[j, a]
+        if _solve_spd(M, rhs):          # ill-posed (collinear neighbours): leave 0
+            for a in range(d):
+                out[i, a] = vel[i, a] - rhs[0, a]
+
+
+@nb.njit(cache=True)
+def _solve_spd(M, B):
+    """In-place Gaussian elimination with partial pivoting, M X = B -> B;
+    False (B undefined) if a pivot falls below 1e-10 of the largest diagonal."""
+    m = M.shape[0]
+    scale = 0.0
+    for k in range(m):
+        scale = max(scale, abs(M[k, k]))
+    for k in range(m):
+        piv = k
+        for r in range(k + 1, m):
+            if abs(M[r, k]) > abs(M[piv, k]):
+                piv = r
+        if abs(M[piv, k]) <= 1e-10 * scale:
+            return False
+        if piv != k:
+            for c in range(m):
+                M[k, c], M[piv, c] = M[piv, c], M[k, c]
+            for c in range(B.shape[1]):
+                B[k, c], B[piv, c] = B[piv, c], B[k, c]
+        for r in range(k + 1, m):
+            f = M[r, k] / M[k, k]
+            for c in range(k, m):
+                M[r, c] -= f * M[k, c]
+            for c in range(B.shape[1]):
+                B[r, c] -= f * B[k, c]
+    for k in range(m - 1, -1, -1):
+        for c in range(B.shape[1]):
+            s = B[k, c]
+            for l in range(k + 1, m):
+                s -= M[k, l] * B[l, c]
+            B[k, c] = s / M[k, k]
+    return True
+
