@@ -25,7 +25,7 @@ import numba as nb
 import numpy as np
 
 from .kernels import DUMMY, FLUID, WALL
-from .kernels.operators import weight
+from .kernels.operators import distance2, weight
 
 DEFAULT_OPTIONS = (("ksp_type", "cg"), ("pc_type", "hypre"), ("pc_hypre_type", "boomeramg"))
 
@@ -36,7 +36,6 @@ def _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, cols_ou
     sorted. Each row is written right after the previous one. Returns nnz;
     if that exceeds the capacity of ``cols_out``/``vals_out``, the rows from
     the first one that did not fit on are not written (call again with nnz)."""
-    d = pos.shape[1]
     cap = len(cols_out)
     n_own = len(ptr) - 1
     r = 0
@@ -51,10 +50,7 @@ def _assemble(pos, kind, row_of, ptr, idx, re, coef, diag_extra, indptr, cols_ou
             j = idx[p]
             if kind[j] == DUMMY:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             w = weight(np.sqrt(r2), re)
             if w == 0.0:
                 continue
@@ -341,7 +337,6 @@ def dirichlet_rhs(pos, kind, row_of, ptr, idx, re, coef, p_dirichlet, out):
     """out_i += coef sum_j w_ij P_j over Dirichlet neighbours j (row_of[j] < 0,
     not dummy) of every system row i: the known boundary values moved to the
     right-hand side of A P = b (Pa/m^2)."""
-    d = pos.shape[1]
     r = 0
     for i in range(len(ptr) - 1):
         if row_of[i] < 0:
@@ -351,10 +346,7 @@ def dirichlet_rhs(pos, kind, row_of, ptr, idx, re, coef, p_dirichlet, out):
             j = idx[q]
             if row_of[j] >= 0 or kind[j] == DUMMY or p_dirichlet[j] == 0.0:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             s += coef * weight(np.sqrt(r2), re) * p_dirichlet[j]
         out[r] += s
         r += 1

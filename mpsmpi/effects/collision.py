@@ -26,16 +26,14 @@ import numpy as np
 
 from . import Effect
 from ..kernels import DUMMY, FLUID
+from ..kernels.operators import distance2
 
 
 @nb.njit(cache=True)
 def _approach(pos, vel, i, j, d2):
     """Approach speed v_n > 0 of the pair (i, j) within sqrt(d2), and |r_ij|; (0, 0) otherwise."""
     d = pos.shape[1]
-    r2 = 0.0
-    for a in range(d):
-        dx = pos[j, a] - pos[i, a]
-        r2 += dx * dx
+    r2 = distance2(pos, i, j)
     if r2 >= d2 or r2 == 0.0:
         return 0.0, 0.0
     r = np.sqrt(r2)

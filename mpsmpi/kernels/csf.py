@@ -103,7 +103,7 @@ import numba as nb
 import numpy as np
 
 from mpsmpi import lattice_sums as ls
-from mpsmpi.kernels.operators import neighbour_count
+from mpsmpi.kernels.operators import distance2, neighbour_count
 
 FLUID_ONLY = np.array([True, False, False])
 
@@ -200,7 +200,6 @@ def colour_depth(pos, kind, ptr, idx, sigma_c, cutoff, c0, mask, sel, h_lo, h_hi
     """Depth (m, positive inside the liquid) of each selected particle below the
     free surface: ``h = sigma_c Phi^-1(c_i)``, ``c_i = (1 + sum_j exp(-r^2/(2
     sigma_c^2)))/c0`` over masked j within ``cutoff``; clipped to [h_lo, h_hi]."""
-    d = pos.shape[1]
     inv2s2 = 1.0 / (2.0 * sigma_c * sigma_c)
     c2 = cutoff * cutoff
     for i in range(len(ptr) - 1):
@@ -212,10 +211,7 @@ def colour_depth(pos, kind, ptr, idx, sigma_c, cutoff, c0, mask, sel, h_lo, h_hi
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 < c2:
                 c += math.exp(-r2 * inv2s2)
         c /= c0
@@ -325,7 +321,6 @@ def smooth_on_surface(pos, ptr, idx, field, sel, radius, out):
     """Weighted average over selected particles within ``radius`` (i included):
     ``out_i = sum_j w_ij f_j / sum_j w_ij``, ``w = 1 - r/radius`` (w_ii = 1).
     ``field`` and ``sel`` must be valid for halo particles too (length n_local)."""
-    d = pos.shape[1]
     r2max = radius * radius
     for i in range(len(ptr) - 1):
         if not sel[i]:
@@ -337,10 +332,7 @@ def smooth_on_surface(pos, ptr, idx, field, sel, radius, out):
             j = idx[p]
             if not sel[j]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 < r2max:
                 w = 1.0 - math.sqrt(r2) / radius
                 s += w * field[j]

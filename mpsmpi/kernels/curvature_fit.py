@@ -26,6 +26,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .operators import distance2
+
 
 @nb.njit(cache=True)
 def colour_normal(pos, kind, ptr, idx, re, mask, sel, out):
@@ -40,10 +42,7 @@ def colour_normal(pos, kind, ptr, idx, re, mask, sel, out):
             j = idx[q]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             r = math.sqrt(r2)
             if r >= re or r == 0.0:
                 continue
@@ -154,7 +153,6 @@ def spread_from_points(pos, ptr, idx, field, surf, pts, radius, out):
     Gives the surface particles under the outermost layer the curvature of
     the outer interface above them. ``field`` and ``pts`` cover the halo.
     """
-    d = pos.shape[1]
     r2max = radius * radius
     for i in range(len(ptr) - 1):
         out[i] = 0.0
@@ -169,10 +167,7 @@ def spread_from_points(pos, ptr, idx, field, surf, pts, radius, out):
             j = idx[q]
             if not pts[j]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 < r2max:
                 w = 1.0 - math.sqrt(r2) / radius
                 s += w * field[j]

@@ -25,20 +25,27 @@ def weight(r, re):
     return re / r - 1.0
 
 
+@nb.njit(cache=True, inline="always")
+def distance2(pos, i, j):
+    """|r_j - r_i|^2 (m^2), summed over the axes in order (every kernel's
+    distances are the same floating-point operations)."""
+    r2 = 0.0
+    for a in range(pos.shape[1]):
+        dx = pos[j, a] - pos[i, a]
+        r2 += dx * dx
+    return r2
+
+
 @nb.njit(cache=True)
 def number_density(pos, kind, ptr, idx, re, mask, out):
     """n_i for owned particles over neighbours whose kind has ``mask[kind]``."""
-    d = pos.shape[1]
     for i in range(len(ptr) - 1):
         s = 0.0
         for p in range(ptr[i], ptr[i + 1]):
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             s += weight(np.sqrt(r2), re)
         out[i] = s
 
@@ -46,7 +53,6 @@ def number_density(pos, kind, ptr, idx, re, mask, out):
 @nb.njit(cache=True)
 def neighbour_count(pos, kind, ptr, idx, radius, mask, out):
     """Number of neighbours strictly within ``radius`` (step weight)."""
-    d = pos.shape[1]
     r2max = radius * radius
     for i in range(len(ptr) - 1):
         c = 0
@@ -54,10 +60,7 @@ def neighbour_count(pos, kind, ptr, idx, radius, mask, out):
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 < r2max:
                 c += 1
         out[i] = c
@@ -66,17 +69,13 @@ def neighbour_count(pos, kind, ptr, idx, radius, mask, out):
 @nb.njit(cache=True)
 def laplacian_vector(pos, kind, ptr, idx, field, re, coef, mask, out):
     """out_i += coef * sum_j (u_j - u_i) w_ij  (coef = 2d/(lambda n0) times a factor)."""
-    d = pos.shape[1]
     m = field.shape[1]
     for i in range(len(ptr) - 1):
         for p in range(ptr[i], ptr[i + 1]):
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             w = weight(np.sqrt(r2), re)
             if w == 0.0:
                 continue
@@ -99,10 +98,7 @@ def gradient_scalar(pos, kind, ptr, idx, phi, re, coef, mask, use_min, out):
                 j = idx[p]
                 if not mask[kind[j]]:
                     continue
-                r2 = 0.0
-                for a in range(d):
-                    dx = pos[j, a] - pos[i, a]
-                    r2 += dx * dx
+                r2 = distance2(pos, i, j)
                 if r2 < re * re and phi[j] < ref:
                     ref = phi[j]
         for a in range(d):
@@ -111,10 +107,7 @@ def gradient_scalar(pos, kind, ptr, idx, phi, re, coef, mask, use_min, out):
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             w = weight(np.sqrt(r2), re)
             if w == 0.0:
                 continue

@@ -38,6 +38,8 @@ import math
 import numba as nb
 import numpy as np
 
+from .operators import distance2
+
 
 @nb.njit(cache=True, inline="always")
 def varphi(r, l0, rs):
@@ -71,10 +73,7 @@ def potential_force(pos, kind, ptr, idx, l0, rs, coef, sel, out):
             c = coef[kind[j]]
             if c == 0.0:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 >= rs2 or r2 == 0.0:
                 continue
             r = math.sqrt(r2)
@@ -87,7 +86,6 @@ def potential_force(pos, kind, ptr, idx, l0, rs, coef, sel, out):
 def potential_energy(pos, kind, ptr, idx, l0, rs, coef, sel, out):
     """Per-particle share of the pair energy, (1/2) sum_j coef[kind_j] varphi(r_ij)
     (J in 3D, J/m in 2D); summing over all particles gives the total energy."""
-    d = pos.shape[1]
     rs2 = rs * rs
     for i in range(len(ptr) - 1):
         out[i] = 0.0
@@ -99,10 +97,7 @@ def potential_energy(pos, kind, ptr, idx, l0, rs, coef, sel, out):
             c = coef[kind[j]]
             if c == 0.0:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 >= rs2:
                 continue
             s += c * varphi(math.sqrt(r2), l0, rs)
@@ -218,10 +213,7 @@ def potential_virial_pressure(pos, kind, ptr, idx, l0, rs, coef, sel, out):
             c = coef[kind[j]]
             if c == 0.0:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 >= rs2 or r2 == 0.0:
                 continue
             r = math.sqrt(r2)
@@ -257,10 +249,7 @@ def linear_velocity_residual(pos, vel, kind, ptr, idx, re, mask, sel, out):
             j = idx[p]
             if not mask[kind[j]]:
                 continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
+            r2 = distance2(pos, i, j)
             if r2 >= re2 or r2 == 0.0:
                 continue
             w = 1.0 - math.sqrt(r2) / re
