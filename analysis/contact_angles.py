@@ -3,7 +3,8 @@
 The angle is measured on the run's last frame: its free-surface particles
 (a fluid particle with ``n_i < beta n0``, PND over fluid, wall and dummy
 particles within ``re_pnd l0``; :func:`surface_flags`) get a
-circle fitted to them, rows within l0 of the wall left out, and the angle is
+circle fitted to those in the lower half of the drop (rows within 1.5 l0 of the
+wall left out; the same measurement as ``make validate``), and the angle is
 where that circle meets the wall, measured inside the liquid
 (:func:`analysis.contact_angle.contact_angle`). The reference is the scene's
 static angle ``wetting.contact_angle`` (degrees).
@@ -25,7 +26,8 @@ from .load import measure_runs
 __all__ = ["surface_flags", "measure_contact_angle", "contact_angles", "VARIABLES"]
 
 VARIABLES = {
-    "angle": {"units": "degree", "long_name": "equilibrium contact angle (circle fit)"},
+    "angle": {"units": "degree", "long_name": "equilibrium contact angle (circle fit, lower half of the drop)"},
+    "angle_all_points": {"units": "degree", "long_name": "contact angle of a circle fitted to every surface point"},
     "theta0": {"units": "degree", "long_name": "static contact angle of the scene"},
     "angle_error": {"units": "degree", "long_name": "angle - theta0"},
     "radius": {"units": "m", "long_name": "radius of the fitted circle"},
@@ -75,9 +77,14 @@ def measure_contact_angle(scene, path) -> dict:
     surf = surface_flags(pos, wall.position.values, scene.l0, scene.kernel.re_pnd, scene.surface.beta,
                          wall.kind.values)
     wall_y = scene.walls[0].lo[-1]   # floor and tank: the fluid side is at lo[-1]
-    res = contact_angle(pos[surf], wall_y, exclude_below=scene.l0)
+    # the lower half of the drop, as make validate measures it: under gravity the
+    # whole cap is no circle (the all-point fit reads 1.7-7 deg low on an exact
+    # Young-Laplace drop at Bond 0.13; analysis.contact_angle.contact_angle)
+    res = contact_angle(pos[surf], wall_y, exclude_below=1.5 * scene.l0, lower_fraction=0.5)
+    full = contact_angle(pos[surf], wall_y, exclude_below=1.5 * scene.l0)
     theta0 = scene.wetting.contact_angle
     return {"angle": res["angle_deg"], "theta0": theta0, "angle_error": res["angle_deg"] - theta0,
+            "angle_all_points": full["angle_deg"],
             "radius": res["radius"], "base_half_width": res["base_half_width"],
             "rms_residual": res["rms_residual"], "n_surface": int(surf.sum()), "t_frame": float(fr.time.values[0])}
 

@@ -16,7 +16,8 @@ What each ``analysis`` measures per run (``error`` is signed; plots and fits use
 * ``contact_angle``: equilibrium angle of the drop in the last frame, a circle
   fitted to its free-surface particles (a fluid particle with
   ``n_i < beta n0``, PND over fluid, wall and dummy particles with
-  ``re = re_pnd l0``), rows within l0 of the floor left out; reference
+  ``re = re_pnd l0``) in the lower half of the drop, rows within 1.5 l0 of the floor left out
+  (the all-point angle is kept as ``angle_all_points``); reference
   theta0 = ``wetting.contact_angle``. error = theta - theta0 in degrees.
 * ``dam_break``: front ``z = x_max + l0/2`` against Martin & Moyce (1952) at
   their times ``T = t sqrt(2 g / a) <= 3`` (``a`` = width of the first fluid
@@ -74,7 +75,8 @@ def _oscillation(scene, path):
 def _contact_angle(scene, path):
     m = measure_contact_angle(scene, path)
     return {"measured": m["angle"], "reference": m["theta0"], "error": m["angle_error"],
-            "extra": {k: m[k] for k in ("n_surface", "radius", "base_half_width", "rms_residual", "t_frame")}}
+            "extra": {k: m[k] for k in ("angle_all_points", "n_surface", "radius", "base_half_width", "rms_residual",
+                                        "t_frame")}}
 
 
 def _dam_break(scene, path):
