@@ -169,10 +169,7 @@ def square_droplet(np_, quick=False):
 
 def wetting_spread(np_, quick=False, models=("csf", "potential")):
     """Equilibrium contact angle of a sessile drop vs the prescribed theta_0."""
-    from analysis.contact_angle import contact_angle
-    from .kernels.neighbours import build_neighbour_list
-    from .kernels.operators import lattice_constants, number_density
-    from .output import open_frames
+    from analysis.contact_angles import measure_contact_angle
     from .scene import load_scene
 
     scene = "jobs/wetting_spread.toml"
@@ -186,28 +183,15 @@ def wetting_spread(np_, quick=False, models=("csf", "potential")):
             if rc:
                 records.append(_failed(case, "equilibrium contact angle (deg)", err))
                 continue
-            sc = load_scene(scene, over)
-            fr = open_frames(out)
-            wall = open_frames(out, group="wall")
-            x = fr.position.values[-1]
-            allpos = np.concatenate([x, wall.position.values])
-            kind = np.concatenate([np.zeros(len(x), np.int8), wall.kind.values.astype(np.int8)])
-            ptr, idx = build_neighbour_list(allpos, np.arange(len(allpos)), len(x), 2.2 * sc.l0)
-            pnd = np.zeros(len(x))
-            number_density(allpos, kind, ptr, idx, 2.1 * sc.l0, np.array([True, True, True]), pnd)
-            surf = pnd < 0.97 * lattice_constants(2, 2.1)[0]
-            y_wall = sc.walls[0].lo[1]
             try:
-                # the lower half of the drop: under gravity the whole cap is no circle
-                # (the all-point fit reads 1.7-7 deg low on an exact Bond-0.13 profile)
-                res = contact_angle(x[surf], y_wall, exclude_below=1.5 * sc.l0, lower_fraction=0.5)
-                full = contact_angle(x[surf], y_wall, exclude_below=1.5 * sc.l0)
+                # lower half of the drop, the all-point angle kept (analysis/contact_angles.py)
+                m = measure_contact_angle(load_scene(scene, over), out)
             except ValueError as e:
                 records.append(_failed(case, "equilibrium contact angle (deg)", str(e)))
                 continue
-            info = dict(_run_info(out), angle_all_points_deg=full["angle_deg"])
+            info = dict(_run_info(out), angle_all_points_deg=m["angle_all_points"])
             records.append(record(case, "equilibrium contact angle (deg), circle fit, lower half", theta,
-                                  res["angle_deg"], res["angle_deg"] - theta, 5.0, info))
+                                  m["angle"], m["angle_error"], 5.0, info))
     return records
 
 
