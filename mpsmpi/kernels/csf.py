@@ -103,6 +103,7 @@ import numba as nb
 import numpy as np
 
 from mpsmpi import lattice_sums as ls
+from mpsmpi.kernels.curvature_fit import spread_from_points
 from mpsmpi.kernels.operators import distance2, neighbour_count
 
 FLUID_ONLY = np.array([True, False, False])
@@ -320,24 +321,10 @@ def curvature_nomura(n_st2, n0_st, re_st, d, sel, out):
 def smooth_on_surface(pos, ptr, idx, field, sel, radius, out):
     """Weighted average over selected particles within ``radius`` (i included):
     ``out_i = sum_j w_ij f_j / sum_j w_ij``, ``w = 1 - r/radius`` (w_ii = 1).
-    ``field`` and ``sel`` must be valid for halo particles too (length n_local)."""
-    r2max = radius * radius
-    for i in range(len(ptr) - 1):
-        if not sel[i]:
-            out[i] = 0.0
-            continue
-        s = field[i]
-        ws = 1.0
-        for p in range(ptr[i], ptr[i + 1]):
-            j = idx[p]
-            if not sel[j]:
-                continue
-            r2 = distance2(pos, i, j)
-            if r2 < r2max:
-                w = 1.0 - math.sqrt(r2) / radius
-                s += w * field[j]
-                ws += w
-        out[i] = s / ws
+    ``field`` and ``sel`` must be valid for halo particles too (length n_local).
+    The averaging of ``curvature_fit.spread_from_points`` with the selected
+    particles as both the targets and the points."""
+    spread_from_points(pos, ptr, idx, field, sel, sel, radius, out)
 
 
 @nb.njit(cache=True)
