@@ -1,4 +1,4 @@
-"""Small builders shared by the tests (lattices, scene dicts)."""
+"""Small builders shared by the tests (lattices, scene dicts, the 1-vs-N-rank comparison)."""
 import numpy as np
 
 
@@ -25,3 +25,44 @@ def scene_dict(**over):
     for k, v in over.items():
         data = set_dotted(data, k, v)
     return data
+
+
+def _gathered_state(sim):
+    """(gid, position, pressure) of every particle of a run, gathered and sorted by gid."""
+    p = sim.parts
+    g = sim.comm.allgather((p.gid, p.pos, p.pressure))
+    gid = np.concatenate([a[0] for a in g])
+    order = np.argsort(gid)
+    return gid[order], np.concatenate([a[1] for a in g])[order], np.concatenate([a[2] for a in g])[order]
+
+
+def compare_rank_counts(scene, steps):
+    """Run ``scene`` for ``steps`` on COMM_WORLD and on one rank; assert they agree.
+
+    Positions must agree within 1e-6 l0 and pressures within 1e-5 of their
+    maximum (the tolerance argument is in tests/test_parallel.py). Returns the
+    (parallel, serial) simulations for further checks.
+    """
+    from mpi4py import MPI
+
+    from mpsmpi.stepper import Simulation
+
+    comm = MPI.COMM_WORLD
+    par = Simulation(scene, comm)
+    ser = Simulation(scene, MPI.COMM_SELF)
+    try:
+        for _ in range(steps):
+            par.step()
+            ser.step()
+        g2, x2, p2 = _gathered_state(par)
+        g1, x1, p1 = _gathered_state(ser)
+    finally:
+        par.ppe.destroy()
+        ser.ppe.destroy()
+    assert np.array_equal(g1, g2)
+    dx = np.abs(x1 - x2).max() / scene.l0
+    dp = np.abs(p1 - p2).max() / max(np.abs(p1).max(), 1e-300)
+    if comm.rank == 0:
+        print(f"{scene.name}: {steps} steps, 1 vs {comm.size} ranks: max |dx|/l0 = {dx:.2e}, max |dP|/Pmax = {dp:.2e}")
+    assert dx < 1e-6 and dp < 1e-5
+    return par, ser

@@ -1,47 +1,22 @@
 """MPI, 3D: 1-vs-2-rank agreement of the 3D scenes (run under mpirun -n 2).
 
 The tolerance argument of tests/test_parallel.py holds unchanged in 3D:
-neighbour sums are in global-id order, so only the pressure solve depends on
-the partition (BoomerAMG, CG to rtol). We require positions within 1e-6 l0
+neighbour lists come in a partition-independent order, so only the pressure
+solve depends on the partition (BoomerAMG, CG to rtol). We require positions within 1e-6 l0
 and pressures within 1e-5 of their maximum.
 """
-import numpy as np
 import pytest
 from mpi4py import MPI
 
+from helpers import compare_rank_counts
 from mpsmpi.scene import load_scene
-from mpsmpi.stepper import Simulation
 
 comm = MPI.COMM_WORLD
 
 
-def _final_state(sim):
-    p = sim.parts
-    g = sim.comm.allgather((p.gid, p.pos, p.pressure))
-    gid = np.concatenate([a[0] for a in g])
-    order = np.argsort(gid)
-    return gid[order], np.concatenate([a[1] for a in g])[order], np.concatenate([a[2] for a in g])[order]
-
-
 def _compare(scene, steps):
-    par = Simulation(scene, comm)
-    ser = Simulation(scene, MPI.COMM_SELF)
-    try:
-        for _ in range(steps):
-            par.step()
-            ser.step()
-        g2, x2, p2 = _final_state(par)
-        g1, x1, p1 = _final_state(ser)
-    finally:
-        par.ppe.destroy()
-        ser.ppe.destroy()
-    assert x1.shape[1] == 3
-    assert np.array_equal(g1, g2)
-    dx = np.abs(x1 - x2).max() / scene.l0
-    dp = np.abs(p1 - p2).max() / max(np.abs(p1).max(), 1e-300)
-    if comm.rank == 0:
-        print(f"{scene.name}: {steps} steps, 1 vs {comm.size} ranks: max |dx|/l0 = {dx:.2e}, max |dP|/Pmax = {dp:.2e}")
-    assert dx < 1e-6 and dp < 1e-5
+    par, ser = compare_rank_counts(scene, steps)
+    assert par.parts.pos.shape[1] == 3
     return par, ser
 
 

@@ -1,6 +1,7 @@
 """MPI: slabs, migration, halo and 1-vs-2-rank agreement (run under mpirun -n 2).
 
-Agreement tolerance: neighbour sums are taken in global-id order, so the
+Agreement tolerance: neighbour lists come in an order that does not depend on
+the partition (cells of a global grid, global id within a cell), so the
 only rank-count dependence is the pressure solve (BoomerAMG differs with the
 partition; CG stops at rtol = 1e-8). Over the steps below that gives
 position differences ~1e-9 l0; we require < 1e-6 l0 and pressure within
@@ -10,12 +11,11 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from helpers import scene_dict
+from helpers import compare_rank_counts, scene_dict
 from mpsmpi.parallel.halo import HaloPlan, migrate
 from mpsmpi.parallel.slabs import balanced_edges, owner_of
 from mpsmpi.particles import Particles
 from mpsmpi.scene import load_scene, parse_scene
-from mpsmpi.stepper import Simulation
 
 comm = MPI.COMM_WORLD
 
@@ -60,40 +60,14 @@ def test_halo_holds_exactly_the_particles_near_the_slab():
     assert np.array_equal(vals, halo.gid * 2.0)
 
 
-def _final_state(sim):
-    p = sim.parts
-    g = sim.comm.allgather((p.gid, p.pos, p.pressure))
-    gid = np.concatenate([a[0] for a in g])
-    order = np.argsort(gid)
-    return gid[order], np.concatenate([a[1] for a in g])[order], np.concatenate([a[2] for a in g])[order]
-
-
-def _compare(scene, steps):
-    par = Simulation(scene, comm)
-    ser = Simulation(scene, MPI.COMM_SELF)
-    for _ in range(steps):
-        par.step()
-        ser.step()
-    g2, x2, p2 = _final_state(par)
-    g1, x1, p1 = _final_state(ser)
-    par.ppe.destroy(); ser.ppe.destroy()
-    assert np.array_equal(g1, g2)
-    dx = np.abs(x1 - x2).max() / scene.l0
-    dp = np.abs(p1 - p2).max() / max(np.abs(p1).max(), 1e-300)
-    if comm.rank == 0:
-        print(f"{scene.name}: {steps} steps, 1 vs {comm.size} ranks: max |dx|/l0 = {dx:.2e}, max |dP|/Pmax = {dp:.2e}")
-    assert dx < 1e-6 and dp < 1e-5
-    return par
-
-
 @pytest.mark.mpi(min_size=2)
 def test_dam_break_agrees_between_1_and_2_ranks():
     sc = load_scene("jobs/dam_break.toml", {"l0": 0.008, "parallel.rebalance_every": 10})
-    par = _compare(sc, 60)
+    par, _ = compare_rank_counts(sc, 60)
     assert par.step_no == 60
 
 
 @pytest.mark.mpi(min_size=2)
 def test_hydrostatic_agrees_between_1_and_2_ranks():
     sc = load_scene("jobs/hydrostatic.toml", {"l0": 0.01, "parallel.rebalance_every": 7})
-    _compare(sc, 40)
+    compare_rank_counts(sc, 40)
