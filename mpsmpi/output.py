@@ -181,6 +181,7 @@ class RunWriter:
         self._ids: dict[str, np.ndarray] = {}
         self._frames = 0
         self._obs_names: tuple[str, ...] | None = None  # fixed by the first call
+        self._obs_fixed_by_file = False  # a resumed file's names (from the file) are final
         self._obs_rows: list[tuple[int, float, list[float]]] = []
 
         root_attrs = {
@@ -228,6 +229,9 @@ class RunWriter:
         if self._comm.size > 1:
             state = self._comm.bcast(state, root=0)
         self._frames, self._obs_names = state
+        # a file resumed by a newer version of the code keeps its own set: the
+        # names it did not record before are left out, not an error
+        self._obs_fixed_by_file = True
 
     # -- resume ----------------------------------------------------------------
 
@@ -468,7 +472,8 @@ class RunWriter:
         """Record per-step scalars (collective, no communication).
 
         The first call fixes the set of names; a name missing later is stored
-        as NaN, a new name raises ValueError. Values must be equal on all
+        as NaN, a new name raises ValueError (in a resumed file, whose names
+        the file fixed, a new name is left out). Values must be equal on all
         ranks (reduced by the caller); rank 0's are kept. Rows are buffered
         and written on :meth:`write_frame`, :meth:`flush` and :meth:`close`.
         """
@@ -483,7 +488,7 @@ class RunWriter:
             self._obs_names = names
         else:
             new = set(values) - set(self._obs_names)
-            if new:
+            if new and not self._obs_fixed_by_file:
                 raise ValueError(
                     f"observables {sorted(new)} were not in the first call {list(self._obs_names)}"
                 )

@@ -34,6 +34,7 @@ from .kernels.statistics import max_fluid_speed2, step_statistics
 from .parallel.halo import HaloPlan, migrate
 from .parallel.slabs import balanced_edges
 from .particles import Particles
+from .pressure_anchoring import unanchored_rows
 from .pressure_poisson import PressureSolver, assemble_csr, dirichlet_rhs
 
 MASK_ALL = np.array([True, True, True])
@@ -277,19 +278,37 @@ class Simulation:
             surf |= cnt < sc.surface.count_ratio * ctx.count0
         return surf
 
+    def _rows(self, st, surface):
+        """(in_system, row_all): the owned PPE rows (fluid and wall particles
+        off the free surface) and every local particle's global row, -1 if
+        none (collective: an exclusive scan and a halo refresh)."""
+        n = st.n_own
+        kind_own = st.kind[:n]
+        in_system = ((kind_own == FLUID) | (kind_own == WALL)) & ~surface
+        n_rows = int(in_system.sum())
+        offset = (self.comm.exscan(n_rows) if self.size > 1 else 0) or 0
+        row_of = np.full(n, -1, np.int64)
+        row_of[in_system] = offset + np.arange(n_rows)
+        return in_system, st.halo_values(row_of.astype(np.float64)).astype(np.int64)
+
     def _solve_pressure(self, st, pnd, surface):
+        """P^{n+1} on the owned particles (Pa), the CG iterations and the
+        relative residual. ``surface`` may gain particles here: rows cut off
+        from every Dirichlet particle (pressure_anchoring.py)."""
         sc, ctx = self.scene, self.ctx
         n, dt, rho = st.n_own, st.dt, ctx.rho
         p = sc.pressure
         t0 = self._tic()
-        kind_own = st.kind[:n]
-        in_system = ((kind_own == FLUID) | (kind_own == WALL)) & ~surface
-        n_rows = int(in_system.sum())
-        offset = self.comm.exscan(n_rows) if self.size > 1 else 0
-        offset = offset or 0
-        row_of = np.full(n, -1, np.int64)
-        row_of[in_system] = offset + np.arange(n_rows)
-        row_all = st.halo_values(row_of.astype(np.float64)).astype(np.int64)
+        in_system, row_all = self._rows(st, surface)
+        if p.compressibility == 0.0:
+            # a block of rows with no Dirichlet path is singular (the AMG set-up
+            # fails on it): such a detached body is free surface, as any other
+            detached = unanchored_rows(st, row_all, ctx.re_lap, self.comm)
+            n_detached = int(detached.sum())
+            st.diag_sum["ppe_detached"] = float(n_detached)
+            if self._allreduce(n_detached, MPI.SUM):
+                surface |= detached
+                in_system, row_all = self._rows(st, surface)
         from petsc4py import PETSc
 
         coef = 2 * st.dim / (ctx.lam * ctx.n0_lap)

@@ -36,8 +36,12 @@ def _gathered_state(sim):
     return gid[order], np.concatenate([a[1] for a in g])[order], np.concatenate([a[2] for a in g])[order]
 
 
-def compare_rank_counts(scene, steps):
+def compare_rank_counts(scene, steps, prepare=None):
     """Run ``scene`` for ``steps`` on COMM_WORLD and on one rank; assert they agree.
+
+    ``prepare(sim, edges)``, if given, is called on both simulations before the
+    first step, with the slab edges of the parallel one (to place particles
+    relative to them).
 
     Positions must agree within 1e-6 l0 and pressures within 1e-5 of their
     maximum (the tolerance argument is in tests/test_parallel.py). Returns the
@@ -50,6 +54,9 @@ def compare_rank_counts(scene, steps):
     comm = MPI.COMM_WORLD
     par = Simulation(scene, comm)
     ser = Simulation(scene, MPI.COMM_SELF)
+    if prepare is not None:
+        prepare(par, par.edges)
+        prepare(ser, par.edges)
     try:
         for _ in range(steps):
             par.step()

@@ -331,6 +331,29 @@ def test_resume_refuses_another_scene_but_accepts_a_new_end_time(monkeypatch, tm
         assert f.attrs["resume_changes"] == "time.t_end" and f.attrs["status"] == "complete"
 
 
+def test_a_file_of_an_older_version_without_a_newer_observable_resumes(monkeypatch, tmp_path):
+    """A run file written before an observable existed (here: the stepper's
+    ``ppe_detached`` left out of the first run) resumes; the file keeps its
+    own set of observables."""
+    import mpsmpi.runner as runner
+
+    out = tmp_path / "run.h5"
+    with monkeypatch.context() as m:
+        real = runner.Simulation.step
+
+        def step_without(sim):
+            dt = real(sim)
+            sim.diag.pop("ppe_detached", None)
+            return dt
+        m.setattr(runner.Simulation, "step", step_without)
+        _interrupted(monkeypatch, out, MPI.COMM_SELF)
+    sim, _ = run(_scene(), out, MPI.COMM_SELF, progress=False, resume=True)
+    assert sim.step_no == 80
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "complete" and "ppe_detached" not in f["observables"]
+        assert f["observables/step"][-1] == 80
+
+
 def test_resume_errors_exit_2_with_one_line(monkeypatch, tmp_path, capsys):
     from mpsmpi.cli import main
 
