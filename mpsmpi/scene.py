@@ -95,6 +95,11 @@ class Shifting:
 
 
 @dataclass(frozen=True)
+class VelocityFilter:
+    fraction: float = 0.05        # eps: share of a particle's deviation from the local linear fit removed per step
+
+
+@dataclass(frozen=True)
 class VelocityField:
     kind: str = "mode"            # potential-flow surface mode about the shape's centre
     mode: int = 2
@@ -189,6 +194,7 @@ class Scene:
     wetting: Wetting | None = None
     collision: Collision | None = None
     shifting: Shifting | None = None
+    velocity_filter: VelocityFilter | None = None
     pressure: Pressure = field(default_factory=Pressure)
     surface: Surface = field(default_factory=Surface)
     kernel: Kernel = field(default_factory=Kernel)
@@ -200,7 +206,7 @@ class Scene:
     @property
     def effects(self) -> tuple:
         """Names of the physical effects this scene turns on, in step order."""
-        names = ("gravity", "viscosity", "surface_tension", "wetting", "collision", "shifting")
+        names = ("gravity", "viscosity", "surface_tension", "wetting", "collision", "shifting", "velocity_filter")
         return tuple(n for n in names if getattr(self, n) is not None)
 
     def replace(self, **kw) -> "Scene":
@@ -383,6 +389,14 @@ def _collision(t):
     )
     t.done()
     return c
+
+
+def _velocity_filter(t):
+    if t is None:
+        return None
+    f = VelocityFilter(fraction=t.number("fraction", 0.05, positive=True, hi=1.0))
+    t.done()
+    return f
 
 
 def _shifting(t):
@@ -571,6 +585,7 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
     wetting = _wetting(root.sub("wetting"))
     collision = _collision(root.sub("collision"))
     shifting = _shifting(root.sub("shifting"))
+    velocity_filter = _velocity_filter(root.sub("velocity_filter"))
     fluids = _array_of_tables(root, "fluid", _fluid, dim, required=True)
     walls = _array_of_tables(root, "wall", _wall, dim, required=False)
     root.done()
@@ -603,6 +618,7 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
     scene = Scene(name=name, dim=dim, l0=l0, domain_lo=lo, domain_hi=hi, material=material, time=time,
                   fluids=fluids, walls=walls, gravity=gravity, viscosity=viscosity,
                   surface_tension=surface_tension, wetting=wetting, collision=collision, shifting=shifting,
+                  velocity_filter=velocity_filter,
                   pressure=pressure, surface=surface, kernel=kernel, output=output, parallel=parallel,
                   path=str(path), text=text)
     n = estimate_particles(scene)

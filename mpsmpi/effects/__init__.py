@@ -11,7 +11,7 @@ compiled or run. Each effect may
 * ``surface_pressure(state, surface, out)``: set the pressure (Pa) of free-
   surface particles in the PPE (Dirichlet values; 0 unless an effect says);
 * ``correct(state)``: adjust velocities/positions after the pressure
-  correction (the collision model).
+  correction (collision, shifting, the velocity filter).
 """
 from __future__ import annotations
 
@@ -43,6 +43,7 @@ REGISTRY = {
     "surface_tension": ("surface_tension", "SurfaceTension"),
     "collision": ("collision", "Collision"),
     "shifting": ("particle_shifting", "ParticleShifting"),
+    "velocity_filter": ("velocity_filter", "VelocityFilter"),
 }
 
 

@@ -419,10 +419,9 @@ class SurfaceTension(Effect):
         n = state.n_own
         fl = state.kind[:n] == FLUID
         if self.p.noise_filter > 0:
-            state.refresh_halo(pos=True, vel=True)
-            res = np.zeros((n, self.d))
-            KP.linear_velocity_residual(state.pos, state.vel, state.kind, state.ptr, state.idx, 2.1 * self.l0,
-                                        MASK_FLUID, fl, res)
+            from .velocity_filter import FIT_RADIUS, linear_fit_residual
+
+            res, fl = linear_fit_residual(state, FIT_RADIUS * self.l0)
             state.vel[:n][fl] -= self.p.noise_filter * res[fl]
         if self._momentum is not None:
             total = self._fluid_sum(state, state.vel[:n][fl])

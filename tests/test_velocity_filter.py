@@ -1,0 +1,70 @@
+"""Velocity filter ([velocity_filter], mpsmpi.effects.velocity_filter): a
+linear velocity field passes untouched, a particle-scale fluctuation loses its
+fraction, the fluid's momentum is kept; the scene key is validated and the
+effect is built only when asked for; 1 and 2 ranks agree (MPI)."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from mpsmpi.effects.velocity_filter import VelocityFilter
+from mpsmpi.kernels import FLUID
+from mpsmpi.kernels.neighbours import build_neighbour_list
+from mpsmpi.scene import SceneError, load_scene, parse_scene
+from tests.helpers import compare_rank_counts, scene_dict, square_lattice
+
+L0 = 1.0
+
+
+def _state(pos, vel):
+    """The parts of a StepState the filter reads, for one rank without halo."""
+    n = len(pos)
+    ptr, idx = build_neighbour_list(pos, np.arange(n, dtype=np.int64), n, 2.1 * L0 + 0.3)[:2]
+    return SimpleNamespace(n_own=n, dim=pos.shape[1], pos=pos, vel=vel.copy(), kind=np.full(n, FLUID, np.int8),
+                           ptr=ptr, idx=idx, plan=SimpleNamespace(comm=MPI.COMM_SELF),
+                           refresh_halo=lambda **kw: None)
+
+
+def _filter(fraction):
+    return VelocityFilter(SimpleNamespace(fraction=fraction), SimpleNamespace(l0=L0), None)
+
+
+def test_a_linear_field_passes_and_a_fluctuation_loses_its_fraction_with_momentum_kept():
+    pos = square_lattice(11) + 0.01 * np.sin(np.arange(121))[:, None]   # a slightly disordered disc of lattice
+    pos = pos[(pos ** 2).sum(axis=1) < 5.2 ** 2]
+    # mode-2 strain + rotation + translation: linear, also at the one-sided edge
+    lin = np.column_stack([0.3 * pos[:, 0] - 0.2 * pos[:, 1] + 0.1, -0.3 * pos[:, 1] + 0.2 * pos[:, 0] - 0.05])
+    st = _state(pos, lin)
+    _filter(0.3).correct(st)
+    assert np.abs(st.vel - lin).max() < 1e-12
+    # one particle in the bulk with a kick: it loses part of it, momentum stays
+    i = int(np.argmin((pos ** 2).sum(axis=1)))
+    noisy = lin.copy()
+    noisy[i] += [0.05, -0.02]
+    st = _state(pos, noisy)
+    _filter(0.3).correct(st)
+    kick_after = st.vel[i] - lin[i]
+    assert 0.0 < np.linalg.norm(kick_after) < 0.85 * np.linalg.norm([0.05, -0.02])
+    assert np.abs(st.vel.sum(axis=0) - noisy.sum(axis=0)).max() < 1e-13
+
+
+def test_bad_filter_keys_name_the_key():
+    for value in (0.0, -0.1, 1.5):
+        with pytest.raises(SceneError, match="velocity_filter.fraction"):
+            parse_scene(scene_dict(**{"velocity_filter.fraction": value}), "pool.toml")
+    with pytest.raises(SceneError, match="velocity_filter.width"):
+        parse_scene(scene_dict(**{"velocity_filter.width": 1.0}), "pool.toml")
+
+
+def test_the_filter_is_an_effect_only_when_asked_for():
+    assert "velocity_filter" not in parse_scene(scene_dict(), "pool.toml").effects
+    sc = parse_scene(scene_dict(**{"velocity_filter.fraction": 0.1}), "pool.toml")
+    assert sc.effects[-1] == "velocity_filter" and sc.velocity_filter.fraction == 0.1
+
+
+@pytest.mark.mpi(min_size=2)
+def test_filtered_drop_agrees_between_1_and_2_ranks():
+    sc = load_scene("jobs/hard/zero_viscosity.toml", {"l0": 1e-4, "velocity_filter.fraction": 0.1})
+    par, _ = compare_rank_counts(sc, 40)
+    assert par.step_no == 40
