@@ -149,6 +149,7 @@ class Pressure:
     max_it: int = 1000
     petsc_options: tuple = ()     # ((key, value), ...) passed to PETSc's options database
     preconditioner_reuse_steps: int = 0  # keep the AMG set-up for up to this many further steps (0: every step)
+    surface_gradient: str = "standard"  # of free-surface particles with a surface pressure: "standard" | "corrected"
 
 
 @dataclass(frozen=True)
@@ -543,6 +544,7 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
             max_it=pt.number("max_it", 1000, integer=True, lo=1),
             petsc_options=_petsc_options(pt.sub("petsc_options")),
             preconditioner_reuse_steps=pt.number("preconditioner_reuse_steps", 0, integer=True, lo=0),
+            surface_gradient=pt.string("surface_gradient", "standard", choices=("standard", "corrected")),
         )
         pt.done()
     else:

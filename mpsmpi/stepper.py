@@ -28,6 +28,7 @@ from .context import Context
 from .effects import build_effects
 from .geometry import build_particles
 from .kernels import DUMMY, FLUID, WALL
+from .kernels.corrected_gradient import corrected_gradient_rows
 from .kernels.neighbours import build_neighbour_list, cell_order
 from .kernels.operators import divergence, gradient_scalar, gradient_scalar_rows, neighbour_count, number_density
 from .kernels.statistics import max_fluid_speed2, step_statistics
@@ -39,6 +40,9 @@ from .pressure_poisson import PressureSolver, assemble_csr, dirichlet_rhs
 
 MASK_ALL = np.array([True, True, True])
 MASK_FLUID_WALL = np.array([True, True, False])
+# a surface row whose corrective matrix has det below this fraction of a full
+# lattice's (neighbours nearly on a line) keeps the standard gradient
+CORRECTED_DET_FLOOR = 0.05
 
 
 class DivergenceError(RuntimeError):
@@ -239,8 +243,15 @@ class Simulation:
             kind_p[exposed & (kind_p == WALL)] = DUMMY
             gradient_scalar_rows(np.flatnonzero(~surface), st.pos, st.kind, st.ptr_pnd, st.idx_pnd, st.pressure,
                                  ctx.re_pnd, st.dim / ctx.n0, MASK_FLUID_WALL, True, grad)
-            gradient_scalar_rows(np.flatnonzero(surface), st.pos, kind_p, st.ptr_pnd, st.idx_pnd, st.pressure,
-                                 ctx.re_pnd, st.dim / ctx.n0, MASK_FLUID_WALL, False, grad)
+            rows = np.flatnonzero(surface)
+            if sc.pressure.surface_gradient == "corrected":
+                # exact for a linear P on the one-sided neighbourhood, where the
+                # standard form reads only ~n_i/n0 of it (docs/stability.md 10.4)
+                corrected_gradient_rows(rows, st.pos, kind_p, st.ptr_pnd, st.idx_pnd, st.pressure, ctx.re_pnd,
+                                        st.dim / ctx.n0, MASK_FLUID_WALL, CORRECTED_DET_FLOOR, grad)
+            else:
+                gradient_scalar_rows(rows, st.pos, kind_p, st.ptr_pnd, st.idx_pnd, st.pressure, ctx.re_pnd,
+                                     st.dim / ctx.n0, MASK_FLUID_WALL, False, grad)
         du = np.zeros((n, st.dim))
         np.multiply(grad, -dt / ctx.rho, out=du, where=fluid_rows)
         st.vel[:n] += du
