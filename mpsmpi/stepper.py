@@ -43,6 +43,7 @@ MASK_FLUID_WALL = np.array([True, True, False])
 # a surface row whose corrective matrix has det below this fraction of a full
 # lattice's (neighbours nearly on a line) keeps the standard gradient
 CORRECTED_DET_FLOOR = 0.05
+END_STEPS = 10   # the run's last steps are made equal over this many (time_step)
 
 
 class DivergenceError(RuntimeError):
@@ -153,8 +154,12 @@ class Simulation:
         for e in self.effects:
             dt = min(dt, e.dt_limit(self))
         remaining = sc.time.t_end - self.t
-        if remaining < 1.5 * dt:
-            dt = remaining if remaining < dt else 0.5 * remaining
+        if remaining < END_STEPS * dt:
+            # land on t_end in equal steps over the last END_STEPS instead of one
+            # or two shortened ones: with the PND source a step of half the size
+            # doubles the velocity kick of the same density error (measured: the
+            # last frame of a settled sessile drop had 11-75x its kinetic energy)
+            dt = remaining / math.ceil(remaining / dt * (1.0 - 1e-9))
         return dt
 
     # ------------------------------------------------------------------ step

@@ -58,3 +58,28 @@ def test_gravity_accelerates_a_free_drop_exactly():
     print(f"mean drop velocity after {sim.t:.4f} s: {v}, g t = {-9.81 * sim.t:.6f}")
     assert v[1] == pytest.approx(-9.81 * sim.t, rel=1e-3)
     sim.ppe.destroy()
+
+
+def test_the_last_steps_land_on_t_end_in_equal_steps():
+    """The run ends on t_end exactly, with the steps of its last END_STEPS
+    equal (not one or two shortened ones), and a remainder that is one step up
+    to round-off is one step (999 steps of 2e-5 s leave 2e-5 + 1e-17 s)."""
+    from mpi4py import MPI
+
+    from mpsmpi.stepper import END_STEPS, Simulation
+
+    sim = Simulation(parse_scene(scene_dict(**{"time.t_end": 0.02, "time.dt_max": 2e-5, "gravity.g": [0.0, 0.0]})),
+                     MPI.COMM_SELF)
+    try:
+        for _ in range(999):
+            sim.t += 2e-5                      # accumulated like the stepper's clock
+        assert sim.time_step() == pytest.approx(0.02 - sim.t, rel=0, abs=1e-18)
+        sim.t = 0.02 - (END_STEPS - 0.5) * 2e-5
+        steps = []
+        while sim.t < 0.02 - 1e-15:
+            steps.append(sim.time_step())
+            sim.t += steps[-1]
+        assert len(steps) == END_STEPS and max(steps) - min(steps) < 1e-9 * steps[0]
+        assert steps[0] == pytest.approx((END_STEPS - 0.5) / END_STEPS * 2e-5)
+    finally:
+        sim.ppe.destroy()
