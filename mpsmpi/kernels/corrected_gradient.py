@@ -17,32 +17,28 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .operators import pair_offset, store_row, weight
+from .operators import _gradient_row, pair_offset, store_row, weight
 
 
 @nb.njit(cache=True, inline="always")
 def _corrected_row(pos, kind, ptr, idx, phi, re, coef, mask, det_floor, i, out, d):
+    # the plain sum sum_j (phi_j - phi_i) r_ij w_ij / r_ij^2 is the standard row with coef 1
+    _gradient_row(pos, kind, ptr, idx, phi, re, 1.0, mask, False, i, out, d)
+    g0 = out[i, 0]
+    g1 = out[i, 1] if d > 1 else 0.0
+    g2 = out[i, 2] if d > 2 else 0.0
     c00 = c01 = c02 = c11 = c12 = c22 = 0.0
-    g0 = g1 = g2 = 0.0
     for p in range(ptr[i], ptr[i + 1]):
         j = idx[p]
-        if not mask[kind[j]]:
-            continue
         dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-        w = weight(np.sqrt(r2), re)
-        if w == 0.0:
-            continue
-        f = (phi[j] - phi[i]) * w / r2
-        g0 += f * dx
-        g1 += f * dy
-        g2 += f * dz
-        q = w / r2
-        c00 += q * dx * dx
-        c01 += q * dx * dy
-        c02 += q * dx * dz
-        c11 += q * dy * dy
-        c12 += q * dy * dz
-        c22 += q * dz * dz
+        if mask[kind[j]] and r2 > 0.0:
+            q = weight(np.sqrt(r2), re) / r2
+            c00 += q * dx * dx
+            c01 += q * dx * dy
+            c02 += q * dx * dz
+            c11 += q * dy * dy
+            c12 += q * dy * dz
+            c22 += q * dz * dz
     # det of the full-lattice matrix (n0/d) I is (1/coef)^d
     full = (1.0 / coef) ** d
     if d == 2:
