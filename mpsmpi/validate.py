@@ -91,9 +91,15 @@ SURFACE_MODELS = (
                                  **POTENTIAL_STABILISERS}),
 )
 
+# the SPEC's water drop (nu = 1e-6; the scene's 1e-5 keeps the default CSF stable) with the free-drop
+# stabilisers: the corrected surface gradient and the velocity filter (docs/stability.md 10.4)
+WATER_DROP = (("csf,nu=1e-6,stabilised", {"surface_tension.model": "csf", "viscosity.nu": 1e-6,
+                                          "pressure.surface_gradient": "corrected",
+                                          "velocity_filter.fraction": 0.1}),)
+
 
 def _file_label(label):
-    return label.replace(",scaling=", "_")
+    return label.replace(",scaling=", "_").replace(",", "_").replace("=", "")
 
 
 def _failed(case, quantity, err):
@@ -149,7 +155,7 @@ def droplet_oscillation(np_, quick=False):
                        m, m, 1e-6 if info["ranks"] == 1 else None, info)]
 
     records = []
-    for label, over in SURFACE_MODELS:
+    for label, over in SURFACE_MODELS + WATER_DROP:
         records += case_records(f"droplet_oscillation[model={label}]", "mode-2 period (s)",
                                 "jobs/droplet_oscillation.toml",
                                 OUT / f"droplet_oscillation_{_file_label(label)}.h5", np_, over, measure)

@@ -73,8 +73,8 @@ def test_droplet_stays_mirror_symmetric_on_one_rank():
     assert err <= 1e-6
 
 
-def _run_droplet(model, periods, l0=1e-4):
-    sc = load_scene("jobs/droplet_oscillation.toml", {"l0": l0, "surface_tension.model": model})
+def _run_droplet(model, periods, l0=1e-4, overrides=None):
+    sc = load_scene("jobs/droplet_oscillation.toml", {"l0": l0, "surface_tension.model": model, **(overrides or {})})
     R, sig, rho = 1e-3, sc.surface_tension.sigma, sc.material.density
     T = damped_period(lamb_period_2d(sig, rho, R), viscous_damping_2d(sc.viscosity.nu, R))
     sim = Simulation(sc, MPI.COMM_SELF)
@@ -343,6 +343,26 @@ def test_virial_pressure_of_a_bulk_lattice_is_the_flat_surface_pressure():
     top = (pos[:, 1] == 0) & (np.abs(pos[:, 0]) < 10)
     assert np.allclose(pv[deep], p_flat, rtol=1e-12)
     assert 0.5 * p_flat < pv[top].mean() < 0.65 * p_flat        # measured 1.17 / 2.06 = 0.57
+
+
+# the free-drop stabilisers (docs/stability.md 10.4) on the SPEC's water drop
+WATER_STABILISED = {"viscosity.nu": 1e-6, "pressure.surface_gradient": "corrected", "velocity_filter.fraction": 0.1}
+
+
+@pytest.mark.parametrize("l0", [1e-4, 5e-5])
+def test_stabilised_csf_water_droplet_is_stable_and_has_lamb_period(l0):
+    """The water drop (nu = 1e-6) with the corrected surface gradient and the
+    velocity filter, 2.2 periods (R/l0 = 10 and 20): energy after the first
+    period within 1 % of its value there, period within 3 % of Lamb's. Without
+    the stabilisers the R/l0 = 20 drop diverges at 4.8 ms (docs/stability.md 4)."""
+    t, dfm, energy, T = _run_droplet("csf", 2.2, l0, WATER_STABILISED)
+    after = energy[t > T]
+    growth = (after.max() - after[0]) / after[0]
+    fit = fit_damped_oscillation(t, dfm)
+    print(f"stabilised water drop, R/l0 = {1e-3 / l0:.0f}: energy growth after 1 period {growth:+.2%}; "
+          f"period {fit['period'] * 1e3:.3f} ms vs {T * 1e3:.3f} ms ({(fit['period'] - T) / T:+.2%})")
+    assert growth <= 0.01
+    assert abs(fit["period"] - T) / T <= 0.03
 
 
 def _run_potential_droplet(periods, overrides, l0=1e-4, check_every=100):
