@@ -27,13 +27,11 @@ XFAIL = {
     "droplets_colliding": "l0 = 1e-4 (R/l0 = 5 each): DivergenceError at step 201 (t = 4.70 ms, after contact), "
                           "4 particles outside the domain at the neck (y = +-1.508 mm); escaped = 4",
     "dt_near_limit": "energy_growth = 0.00255 > 1e-3 after the first period (l0 = 1e-4; the full case passes)",
-    "oscillation_20_periods_csf": "energy_growth = 0.00446 > 1e-3 after the first period (l0 = 1e-4)",
     "oscillation_20_periods_potential": "l0 = 1e-4, noise_filter 0.3 + conserve_momentum: reaches t_end (529 "
                                         "steps), escaped = 0, but |volume_change| = 0.065, energy_growth = 0.029",
     "square_droplet_corners": "l0 = 1e-4: escaped = 56, |volume_change| = 0.0165",
     "strong_surface_tension": "l0 = 1e-4: escaped = 14, energy_growth = 0.060",
     "thin_filament": "l0 = 5e-5 (4 particles across): escaped = 20, |volume_change| = 0.0197",
-    "translating_droplet": "energy_growth = 0.00442 > 1e-3 after the first period (l0 = 1e-4; the full case passes)",
     "zero_viscosity": "l0 = 1e-4: DivergenceError at step 381 (t = 8.9 ms), 4 particles outside the domain; "
                       "escaped = 20, |volume_change| = 0.016",
 }
