@@ -154,7 +154,7 @@ class Simulation:
         for e in self.effects:
             dt = min(dt, e.dt_limit(self))
         remaining = sc.time.t_end - self.t
-        if remaining < END_STEPS * dt:
+        if 0.0 < remaining < END_STEPS * dt:
             # land on t_end in equal steps over the last END_STEPS instead of one
             # or two shortened ones: with the PND source a step of half the size
             # doubles the velocity kick of the same density error (measured: the
@@ -316,20 +316,23 @@ class Simulation:
         p = sc.pressure
         t0 = self._tic()
         in_system, row_all = self._rows(st, surface)
-        if p.compressibility == 0.0:
+        from petsc4py import PETSc
+
+        coef = 2 * st.dim / (ctx.lam * ctx.n0_lap)
+        diag_extra = p.compressibility * rho / dt ** 2
+        indptr, cols, vals = assemble_csr(st.pos, st.kind, row_all, st.ptr, st.idx, ctx.re_lap, coef, diag_extra,
+                                          PETSc.IntType)
+        if diag_extra == 0.0:
             # a block of rows with no Dirichlet path is singular (the AMG set-up
             # fails on it): such a detached body is free surface, as any other
-            detached = unanchored_rows(st, row_all, ctx.re_lap, self.comm)
+            detached = unanchored_rows(st, in_system, row_all, indptr, cols, vals)
             n_detached = int(detached.sum())
             st.diag_sum["ppe_detached"] = float(n_detached)
             if self._allreduce(n_detached, MPI.SUM):
                 surface |= detached
                 in_system, row_all = self._rows(st, surface)
-        from petsc4py import PETSc
-
-        coef = 2 * st.dim / (ctx.lam * ctx.n0_lap)
-        indptr, cols, vals = assemble_csr(st.pos, st.kind, row_all, st.ptr, st.idx, ctx.re_lap, coef,
-                                          p.compressibility * rho / dt ** 2, PETSc.IntType)
+                indptr, cols, vals = assemble_csr(st.pos, st.kind, row_all, st.ptr, st.idx, ctx.re_lap, coef,
+                                                  diag_extra, PETSc.IntType)
         if p.source == "pnd":
             src = -p.relaxation * rho / dt ** 2 * (pnd - ctx.n0) / ctx.n0
         else:

@@ -9,6 +9,7 @@ import pytest
 from mpsmpi.kernels import DUMMY, FLUID, WALL
 from mpsmpi.kernels.neighbours import build_neighbour_list
 from mpsmpi.kernels.ppe_anchoring import reach_dirichlet
+from mpsmpi.pressure_poisson import assemble_csr
 from mpsmpi.scene import parse_scene
 from tests.helpers import compare_rank_counts, scene_dict, square_lattice
 
@@ -16,11 +17,17 @@ RE = 3.1
 
 
 def _reached(pos, kind, rows):
+    """Per particle: is its row reached (False for non-rows), and how many rows were marked."""
     n = len(pos)
     ptr, idx = build_neighbour_list(pos, np.arange(n, dtype=np.int64), n, RE + 0.3)[:2]
-    row_all = np.where(rows, np.arange(n), -1)
-    reached = np.zeros(n, np.bool_)
-    new = reach_dirichlet(pos, kind, row_all, ptr, idx, RE, reached)
+    row_all = np.full(n, -1, np.int64)
+    row_all[rows] = np.arange(int(rows.sum()))
+    indptr, cols, vals = assemble_csr(pos, kind, row_all, ptr, idx, RE, 1.0, 0.0)
+    reached_rows = np.zeros(int(rows.sum()), np.bool_)
+    none = np.zeros(0, np.int64)
+    new = reach_dirichlet(indptr, cols, vals, 0, none, np.zeros(0, np.bool_), reached_rows)
+    reached = np.zeros(n, bool)
+    reached[rows] = reached_rows
     return reached, new
 
 
@@ -93,7 +100,7 @@ def test_a_detached_close_pair_becomes_free_surface_instead_of_a_singular_block(
     finally:
         sim.ppe.destroy()
     # the same state without the guard: the pair's block is singular and the set-up fails
-    monkeypatch.setattr(stepper, "unanchored_rows", lambda st, row_all, re, comm: np.zeros(st.n_own, bool))
+    monkeypatch.setattr(stepper, "unanchored_rows", lambda st, *a: np.zeros(st.n_own, bool))
     sim = _pool(MPI.COMM_SELF)
     _detach_pair(sim, sim.edges)
     try:
