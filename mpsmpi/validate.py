@@ -129,6 +129,20 @@ def case_records(case, quantity, scene, out, np_, over, measure):
         return [_failed(case, quantity, str(e))]
 
 
+def period_record(case, T_ref, fit, info):
+    """The mode-2 period record of a damped-cosine ``fit`` (analysis.oscillation)
+    against ``T_ref`` (s), target 3 %. A fit whose amplitude grows (negative
+    damping) does not count as the Lamb mode whatever its period: the
+    potential drop of make validate fits 9.437 ms (-0.9 %) to a deformation
+    that swings between -0.32 and +0.25 (0.15 at the start) at 0.6-0.95 m/s."""
+    rec = record(case, "mode-2 period (s), Lamb with viscous correction", T_ref, fit["period"],
+                 (fit["period"] - T_ref) / T_ref, 0.03, info)
+    if fit["damping"] < 0.0:
+        rec["passed"] = False
+        rec["reason"] = f"the fitted amplitude grows (damping {fit['damping']:.3g} 1/s): not the damped Lamb mode"
+    return rec
+
+
 def droplet_oscillation(np_, quick=False):
     """Mode-2 period and damping vs Lamb (2D), and the mirror error after 2 periods, per model."""
     from analysis.oscillation import damped_period, fit_damped_oscillation, lamb_period_2d, viscous_damping_2d
@@ -147,8 +161,7 @@ def droplet_oscillation(np_, quick=False):
         fr = open_frames(out)
         k = int(np.argmin(np.abs(fr.time.values - 2 * T_ref)))
         m = mirror_error(fr.position.values[0], fr.position.values[k], R)
-        return [record(case, "mode-2 period (s), Lamb with viscous correction", T_ref, fit["period"],
-                       (fit["period"] - T_ref) / T_ref, 0.03, info),
+        return [period_record(case, T_ref, fit, info),
                 record(case, "amplitude damping rate (1/s), 2n(n-1)nu/R^2", damping_ref, fit["damping"],
                        (fit["damping"] - damping_ref) / damping_ref, None, info),
                 record(case, f"mirror error / R at t = {float(fr.time[k]) * 1e3:.2f} ms (~2 periods)", 0.0,

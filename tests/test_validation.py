@@ -99,3 +99,13 @@ def test_validate_only_keeps_records_written_by_another_run_meanwhile(tmp_path, 
     assert validate.main(["--only", "a"]) == 0
     cases = sorted(r["case"] for r in json.loads(summary.read_text()))
     assert cases == ["a[new]", "b[old]", "c[new]"]
+
+
+def test_a_growing_oscillation_is_no_lamb_period_whatever_its_period():
+    from mpsmpi.validate import period_record
+
+    fit = {"period": 0.0095, "damping": 30.0}
+    assert period_record("c", 0.0095, fit, {})["passed"] is True
+    assert period_record("c", 0.0090, fit, {})["passed"] is False          # 5 % off
+    grows = period_record("c", 0.0095, dict(fit, damping=-76.0), {})
+    assert grows["passed"] is False and "grows" in grows["reason"]
