@@ -129,14 +129,13 @@ def case_records(case, quantity, scene, out, np_, over, measure):
         return [_failed(case, quantity, str(e))]
 
 
-def period_record(case, T_ref, fit, info):
+def period_record(case, T_ref, fit, info, target=0.03, quantity="mode-2 period (s), Lamb with viscous correction"):
     """The mode-2 period record of a damped-cosine ``fit`` (analysis.oscillation)
-    against ``T_ref`` (s), target 3 %. A fit whose amplitude grows (negative
+    against ``T_ref`` (s), relative ``target``. A fit whose amplitude grows (negative
     damping) does not count as the Lamb mode whatever its period: the
     potential drop of make validate fits 9.437 ms (-0.9 %) to a deformation
     that swings between -0.32 and +0.25 (0.15 at the start) at 0.6-0.95 m/s."""
-    rec = record(case, "mode-2 period (s), Lamb with viscous correction", T_ref, fit["period"],
-                 (fit["period"] - T_ref) / T_ref, 0.03, info)
+    rec = record(case, quantity, T_ref, fit["period"], (fit["period"] - T_ref) / T_ref, target, info)
     if fit["damping"] < 0.0:
         rec["passed"] = False
         rec["reason"] = f"the fitted amplitude grows (damping {fit['damping']:.3g} 1/s): not the damped Lamb mode"

@@ -163,8 +163,7 @@ def droplet_oscillation_3d(np_, quick=False):
         R = float(np.mean(sc.fluids[0].semi_axes))
         k = int(np.argmin(np.abs(fr.time.values - 2 * T_ref)))
         m = mirror_error(fr.position.values[0], fr.position.values[k], R)
-        return [V.record(case, "mode-2 period (s), Lamb 3D with viscous correction", T_ref, fit["period"],
-                         (fit["period"] - T_ref) / T_ref, 0.05, info),
+        return [V.period_record(case, T_ref, fit, info, 0.05, "mode-2 period (s), Lamb 3D with viscous correction"),
                 V.record(case, "amplitude damping rate (1/s), (n-1)(2n+1)nu/R^2", damping_ref, fit["damping"],
                          (fit["damping"] - damping_ref) / damping_ref, None, info),
                 V.record(case, f"x-mirror error / R at t = {float(fr.time[k]) * 1e3:.2f} ms", 0.0, m, m, None, info)]

@@ -109,3 +109,6 @@ def test_a_growing_oscillation_is_no_lamb_period_whatever_its_period():
     assert period_record("c", 0.0090, fit, {})["passed"] is False          # 5 % off
     grows = period_record("c", 0.0095, dict(fit, damping=-76.0), {})
     assert grows["passed"] is False and "grows" in grows["reason"]
+    # the 3D records take the same rule with their own target (5 %)
+    assert period_record("c", 0.0095, dict(fit, period=0.0099), {}, 0.05, "3D")["passed"] is True
+    assert period_record("c", 0.0095, dict(fit, period=0.0099, damping=-1.0), {}, 0.05, "3D")["passed"] is False
