@@ -36,6 +36,19 @@ class Effect:
         pass
 
 
+def fluid_sum(state, values):
+    """Column sums of ``values`` (rows: owned particles of this rank) over all
+    ranks (collective on 2+ ranks)."""
+    import numpy as np
+
+    s = values.sum(axis=0)
+    comm = state.plan.comm
+    if comm.Get_size() > 1:
+        from mpi4py import MPI
+        s = comm.allreduce(s, op=MPI.SUM)
+    return np.asarray(s, dtype=np.float64)
+
+
 # scene attribute -> (module, class); the order is the order of the step
 REGISTRY = {
     "gravity": ("gravity", "Gravity"),

@@ -46,7 +46,7 @@ import math
 import numba as nb
 import numpy as np
 
-from . import Effect
+from . import Effect, fluid_sum
 from ..kernels import DUMMY, FLUID, WALL
 from ..kernels import csf as K
 from ..kernels import potential as KP
@@ -377,7 +377,7 @@ class SurfaceTension(Effect):
         KP.potential_energy(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, e)
         if self.p.conserve_momentum:
             # fluid momentum at t^n (equal masses: the summed velocity), restored in correct()
-            self._momentum = self._fluid_sum(state, state.vel[:n][fl])
+            self._momentum = fluid_sum(state, state.vel[:n][fl])
         if self.p.scaling == "plain":
             KP.potential_acceleration(F, self.rho, self.l0, fl, acc)
         else:
@@ -424,8 +424,8 @@ class SurfaceTension(Effect):
             res, fl = linear_fit_residual(state, FIT_RADIUS * self.l0)
             state.vel[:n][fl] -= self.p.noise_filter * res[fl]
         if self._momentum is not None:
-            total = self._fluid_sum(state, state.vel[:n][fl])
-            count = self._fluid_sum(state, np.ones((int(fl.sum()), 1)))[0]
+            total = fluid_sum(state, state.vel[:n][fl])
+            count = fluid_sum(state, np.ones((int(fl.sum()), 1)))[0]
             state.vel[:n][fl] -= (total - self._momentum) / max(count, 1.0)
 
     def _contact_line_friction(self, state):
@@ -448,16 +448,6 @@ class SurfaceTension(Effect):
         coef = self.wetting.line_friction / (self.rho * self.l0)
         contact_line_drag(state.pos, state.vel, state.kind, state.normal, state.ptr, state.idx, psi, coef,
                           state.dt, self.consts.re_st * self.l0, self.l0)
-
-    @staticmethod
-    def _fluid_sum(state, values):
-        """Column sums of ``values`` over the owned rows of all ranks."""
-        s = values.sum(axis=0)
-        comm = state.plan.comm
-        if comm.Get_size() > 1:
-            from mpi4py import MPI
-            s = comm.allreduce(s, op=MPI.SUM)
-        return np.asarray(s, dtype=np.float64)
 
     def _bulk_energy(self):
         if not hasattr(self, "_e_bulk"):

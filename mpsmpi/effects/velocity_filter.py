@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import Effect
+from . import Effect, fluid_sum
 from ..kernels import FLUID
 from ..kernels.potential import linear_velocity_residual
 
@@ -56,10 +56,6 @@ class VelocityFilter(Effect):
     def correct(self, state):
         res, fl = linear_fit_residual(state, self.radius)
         # the mean residual stays: a uniform change would alter the fluid's momentum
-        total = np.append(res[fl].sum(axis=0), float(fl.sum()))
-        comm = state.plan.comm
-        if comm.Get_size() > 1:
-            from mpi4py import MPI
-            comm.Allreduce(MPI.IN_PLACE, total, op=MPI.SUM)
+        total = fluid_sum(state, np.column_stack([res[fl], np.ones(int(fl.sum()))]))
         mean = total[:-1] / max(total[-1], 1.0)
         state.vel[:state.n_own][fl] -= self.fraction * (res[fl] - mean)
