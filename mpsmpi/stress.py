@@ -19,9 +19,13 @@ report); 2 on bad arguments.
   E = kinetic + surface energy of every frame, kinetic = sum m |u|^2 / 2 with
   m = rho l0^d, surface = sigma x perimeter of the particle set
   (:func:`perimeter`, independent of the surface-tension model and of its
-  surface flags); growth = (max E over t >= t_ref - E(t_ref)) / E(t_ref) with
-  t_ref the end of the first period (:func:`reference_time`); null where the
-  run does not reach t_ref.
+  surface flags), averaged over one period of the scene's oscillation
+  (:func:`oscillation_period`; the measured E swings with the deformation
+  twice a period, docs/stability.md 11); growth = (max of that mean over
+  windows after t_ref - the first such window's) / the first window's, with
+  t_ref the end of the first period (:func:`reference_time`); in a scene
+  without a period (the filament) the same on E itself; null where the run
+  has no full window after t_ref.
 * ``escaped``: the most over all frames of fluid particles outside the
   domain, through a wall (centre more than l0/2 beyond the wall's inner face),
   or not in the largest connected body (link: distance < LINK_RADIUS l0). In
@@ -66,7 +70,8 @@ BREAKUP_CASES = {
 NO_COARSEN = {"coarse_droplet"}   # R/l0 = 5 already; 2x coarser would leave ~20 particles
 QUICK_STEPS = 200
 QUICK_TIME_FRACTION = 0.1
-QUICK_PERIODS = 1.3        # energy cases' short version runs this many first periods
+QUICK_AFTER = 1.3          # energy cases' short version runs its first period and this many periods more
+                           # (one full averaging window of energy_growth after it)
 
 
 def cases():
@@ -243,10 +248,30 @@ def perimeter(pos, l0, width=COLOUR_WIDTH):
     return contour_length(c, 0.5, h)
 
 
-def energy_growth(t, energy, t_ref):
-    """(max E after t_ref - E(t_ref)) / E(t_ref); None without data after t_ref."""
+def energy_growth(t, energy, t_ref, period=None):
+    """Relative growth of E after t_ref.
+
+    Without ``period``: (max E over t >= t_ref - E(t_ref)) / E(t_ref).
+    With ``period`` T: the same on the running mean of E over one period,
+    E_T(c) = mean of E over the frames with |t - c| <= T/2, taken at every
+    frame time c with its whole window inside the data and c >= t_ref + T/2;
+    the first such window is the reference. An oscillating drop's measured E
+    swings twice a period with the deformation (the colour-field perimeter
+    reads more than the mode's surface energy at the extremes, docs/stability.md
+    11), so E itself compares a peak with a trough; the period mean compares
+    like with like and still grows with any noise that grows. None when no
+    (full window) data lie after t_ref.
+    """
     t = np.asarray(t, dtype=np.float64)
     e = np.asarray(energy, dtype=np.float64)
+    if period:
+        half = 0.5 * period
+        slack = 1e-9 * period
+        centres = t[(t >= t_ref + half - slack) & (t - half >= t[0] - slack) & (t + half <= t[-1] + slack)]
+        means = np.array([e[np.abs(t - c) <= half + slack].mean() for c in centres])
+        if len(means) == 0 or means[0] == 0:
+            return None
+        return float((means.max() - means[0]) / abs(means[0]))
     k = int(np.searchsorted(t, t_ref))
     if k >= len(t) or e[k] == 0:
         return None
@@ -256,27 +281,25 @@ def energy_growth(t, energy, t_ref):
 # ---------------------------------------------------------------------------- one case
 
 
-def reference_time(sc):
-    """End of the "first period" of a zero-gravity scene (s), after which E must not grow.
+def oscillation_period(sc):
+    """Period (s) of the shape oscillation of a zero-gravity scene; None without one.
 
     * one circular drop: its Lamb mode-2 period (the initial mode);
     * one square-ish rectangle (aspect <= 2): the Lamb mode-4 period of the
       equal-area circle (a square's shape error is mode 4, 8, ...);
-    * two circular drops approaching each other: contact time (gap / closing
-      speed) plus the mode-2 period of the merged drop (equal total area);
-    * anything else (a thin filament): 10 % of t_end.
+    * two circular drops: the mode-2 period of the merged drop (equal total area);
+    * anything else (a thin filament): None.
     Lamb (1932): omega^2 = n (n^2 - 1) sigma / (rho R^3) in 2D,
     n (n - 1)(n + 2) sigma / (rho R^3) in 3D (equal-volume spheres).
     """
     from analysis.oscillation import lamb_period_2d, lamb_period_3d
 
     sigma, rho = sc.surface_tension.sigma, sc.material.density
+    fl = sc.fluids
     if sc.dim == 3:
-        fl = sc.fluids
         if len(fl) == 1 and fl[0].shape == "circle":
             return lamb_period_3d(sigma, rho, fl[0].semi_axes[0], 2)
-        return 0.1 * sc.time.t_end
-    fl = sc.fluids
+        return None
     if len(fl) == 1 and fl[0].shape == "circle":
         return lamb_period_2d(sigma, rho, fl[0].semi_axes[0], 2)
     if len(fl) == 1 and fl[0].shape == "rectangle":
@@ -284,15 +307,31 @@ def reference_time(sc):
         if side.max() <= 2.0 * side.min():
             return lamb_period_2d(sigma, rho, math.sqrt(np.prod(side) / math.pi), 4)
     if len(fl) == 2 and all(f.shape == "circle" for f in fl):
+        return lamb_period_2d(sigma, rho, math.hypot(fl[0].semi_axes[0], fl[1].semi_axes[0]), 2)
+    return None
+
+
+def reference_time(sc):
+    """End of the "first period" of a zero-gravity scene (s), after which E must not grow.
+
+    The :func:`oscillation_period`; for two circular drops approaching each
+    other, their contact time (gap / closing speed) plus that period; 10 % of
+    t_end where there is no period (a thin filament) or the drops do not
+    approach.
+    """
+    period = oscillation_period(sc)
+    fl = sc.fluids
+    if period is not None and sc.dim == 2 and len(fl) == 2:
         c = [np.asarray(f.center, float) for f in fl]
         r = [f.semi_axes[0] for f in fl]
         u = [np.asarray(f.velocity if f.velocity is not None else np.zeros(len(c[0])), float) for f in fl]
         axis = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
         closing = float(np.dot(u[0] - u[1], axis))
-        if closing > 0:
-            gap = float(np.linalg.norm(c[1] - c[0])) - r[0] - r[1]
-            return gap / closing + lamb_period_2d(sigma, rho, math.hypot(r[0], r[1]), 2)
-    return 0.1 * sc.time.t_end
+        if closing <= 0:
+            return 0.1 * sc.time.t_end
+        gap = float(np.linalg.norm(c[1] - c[0])) - r[0] - r[1]
+        return gap / closing + period
+    return period if period is not None else 0.1 * sc.time.t_end
 
 
 def frame_energy(fr, sc):
@@ -359,7 +398,7 @@ def evaluate(case, path, sc, rc, err, wall_s, max_steps=None):
             te = frame_energy(fr, sc)
             if te is not None:
                 nan = nan or not np.isfinite(te[1]).all()
-                rec["energy_growth"] = energy_growth(*te, reference_time(sc))
+                rec["energy_growth"] = energy_growth(*te, reference_time(sc), oscillation_period(sc))
     rec["nan"] = bool(nan)
 
     why = []
@@ -398,8 +437,9 @@ def quick_overrides(case, scene):
 
     2x coarser l0 where the scene stays valid (not NO_COARSEN; not where the
     coarser wall layers would leave the domain). Energy cases run to
-    QUICK_PERIODS x :func:`reference_time` (so that the energy criterion
-    applies), with frames every t_ref / 20 and dt_max lifted to t_ref / 100
+    :func:`reference_time` + QUICK_AFTER x :func:`oscillation_period` (or
+    QUICK_AFTER x t_ref without a period), so that the energy criterion
+    applies, with frames every t_ref / 20 and dt_max lifted to t_ref / 100
     so that the capillary (or Courant, viscous) limit sets dt, as it does at
     full resolution (l0 = 5e-5 m, water: 8.3e-6 s < dt_max = 1e-5 s); the
     others run the first QUICK_STEPS steps of QUICK_TIME_FRACTION of t_end.
@@ -409,7 +449,8 @@ def quick_overrides(case, scene):
     sc = load_scene(scene)
     if energy_case(sc):
         t_ref = reference_time(sc)
-        over = {"time.t_end": min(sc.time.t_end, QUICK_PERIODS * t_ref),
+        after = oscillation_period(sc) or t_ref
+        over = {"time.t_end": min(sc.time.t_end, t_ref + QUICK_AFTER * after),
                 "time.dt_max": max(sc.time.dt_max, t_ref / 100),
                 "output.every": sc.output.every if 0 < sc.output.every < t_ref / 20 else t_ref / 20}
         max_steps = None
@@ -502,7 +543,7 @@ def main(argv=None):
     p.add_argument("--np", type=int, default=2, help="MPI ranks per run (default 2)")
     p.add_argument("--quick", action="store_true",
                    help=f"short versions: 2x coarser l0 (not {', '.join(sorted(NO_COARSEN))}); zero-gravity "
-                        f"cases {QUICK_PERIODS:g} first periods, the others the first {QUICK_TIME_FRACTION:g} of "
+                        f"cases their first period and {QUICK_AFTER:g} more, the others the first {QUICK_TIME_FRACTION:g} of "
                         f"t_end, at most {QUICK_STEPS} steps")
     p.add_argument("--max-steps", type=int, default=None,
                    help="stop every run after this many steps (with --quick: the cases without energy criterion)")

@@ -4,7 +4,7 @@ change, perimeter and energy growth, first period) on synthetic data.
 
 The short version of a case is its ``--quick`` variant (``stress.quick_overrides``:
 2x coarser l0 where the scene stays valid; zero-gravity cases run
-QUICK_PERIODS x their first period with dt at the capillary limit, so that the
+their first period and QUICK_AFTER periods more with dt at the capillary limit, so that the
 energy criterion applies; the others run their first CI_STEPS steps), under
 ``mpirun -n 2``. Every criterion of the issue is asserted: the run reaches its
 end (time or step count), no NaN/inf, no escaped or scattered particle in any
@@ -22,18 +22,17 @@ from tests.helpers import square_lattice
 CI_STEPS = 40
 
 # cases whose short version fails a criterion, with what was measured (never loosen a criterion);
-# measured with `python -m mpsmpi.stress --quick --max-steps 40` (2 ranks, session 4)
+# measured with `python -m mpsmpi.stress --quick --max-steps 40` (2 ranks, session 7: energy cases run their
+# first period and QUICK_AFTER more; dt_near_limit and strong_surface_tension now pass)
 XFAIL = {
     "droplets_colliding": "l0 = 1e-4 (R/l0 = 5 each): DivergenceError at step 201 (t = 4.70 ms, after contact), "
-                          "4 particles outside the domain at the neck (y = +-1.508 mm); escaped = 4",
-    "dt_near_limit": "energy_growth = 0.00255 > 1e-3 after the first period (l0 = 1e-4; the full case passes)",
-    "oscillation_20_periods_potential": "l0 = 1e-4, noise_filter 0.3 + conserve_momentum: reaches t_end (529 "
-                                        "steps), escaped = 0, but |volume_change| = 0.065, energy_growth = 0.029",
-    "square_droplet_corners": "l0 = 1e-4: escaped = 56, |volume_change| = 0.0165",
-    "strong_surface_tension": "l0 = 1e-4: escaped = 14, energy_growth = 0.060",
-    "thin_filament": "l0 = 5e-5 (4 particles across): escaped = 20, |volume_change| = 0.0197",
-    "zero_viscosity": "l0 = 1e-4: DivergenceError at step 381 (t = 8.9 ms), 4 particles outside the domain; "
-                      "escaped = 20, |volume_change| = 0.016",
+                          "4 particles outside the domain at the neck; escaped = 4",
+    "oscillation_20_periods_potential": "l0 = 1e-4, noise_filter 0.3 + conserve_momentum: reaches t_end (936 "
+                                        "steps), escaped = 0, but |volume_change| = 0.065, energy_growth = 0.020",
+    "square_droplet_corners": "l0 = 1e-4: DivergenceError at step 270, escaped = 60, |volume_change| = 0.0165",
+    "thin_filament": "l0 = 5e-5 (4 particles across): escaped = 20, |volume_change| = 0.045",
+    "zero_viscosity": "l0 = 1e-4: DivergenceError at step 379 (t = 8.9 ms), 4 particles outside the domain; "
+                      "escaped = 128",
 }
 
 
@@ -216,6 +215,25 @@ def test_energy_growth_after_reference_time():
     assert stress.energy_growth(t, decaying, 2.0) is None
 
 
+def test_energy_growth_over_period_means_reads_the_trend_not_the_swing():
+    # a damped oscillator whose measured E swings with the deformation twice a period
+    # (docs/stability.md 11): E itself peaks above E(t_ref) after t_ref although every
+    # period holds less than the last; its period means do not grow
+    T = 1.0
+    t = np.arange(0.0, 3.0 + 1e-9, T / 20)
+    swing = 2e-3 * np.sin(2 * np.pi * t / T) ** 2      # two deformation peaks a period; zero at t = 0, T/2, T
+    damped = (1.0 - 5e-4 * t) + swing
+    assert stress.energy_growth(t, damped, T) == pytest.approx((2e-3 - 5e-4 * 0.25) / (1 - 5e-4), rel=1e-6)
+    g = stress.energy_growth(t, damped, T, period=T)
+    assert g is not None and g <= 0.0
+    # the same swing on a growing trend (noise energy) is still caught: +1e-3 per period
+    growing = (1.0 + 1e-3 * t) + swing
+    assert stress.energy_growth(t, growing, T, period=T) == pytest.approx(1e-3 * 1.0, rel=0.05)
+    # the first window after t_ref, [t_ref, t_ref + T], must be in the data
+    assert stress.energy_growth(t[t <= 1.9], damped[t <= 1.9], T, period=T) is None
+    assert stress.energy_growth(t[t <= 2.0 + 1e-9], damped[t <= 2.0 + 1e-9], T, period=T) == 0.0
+
+
 def test_bad_arguments_exit_2(capsys):
     for argv in (["--only", "no_such_case"], ["--np", "0"], ["--bogus"], ["--max-steps", "-3"]):
         with pytest.raises(SystemExit) as e:
@@ -312,6 +330,33 @@ def test_reference_time_is_the_first_period():
     assert ref("droplets_colliding") == pytest.approx(
         0.4e-3 / 0.2 + lamb_period_2d(0.0728, 1000.0, 0.5e-3 * math.sqrt(2)))
     assert ref("thin_filament") == pytest.approx(0.1 * 0.01)
+
+
+def test_oscillation_period_is_the_mode_the_energy_is_averaged_over():
+    from analysis.oscillation import lamb_period_2d
+    from mpsmpi.scene import load_scene
+
+    def period(case):
+        return stress.oscillation_period(load_scene(stress.HARD / f"{case}.toml"))
+
+    assert period("zero_viscosity") == pytest.approx(lamb_period_2d(0.0728, 1000.0, 1e-3))
+    assert period("square_droplet_corners") == pytest.approx(
+        lamb_period_2d(0.0728, 1000.0, 1.75e-3 / math.sqrt(math.pi), 4))
+    assert period("droplets_colliding") == pytest.approx(lamb_period_2d(0.0728, 1000.0, 0.5e-3 * math.sqrt(2)))
+    assert period("thin_filament") is None
+
+
+def test_quick_energy_cases_hold_one_averaging_window_after_the_first_period():
+    from mpsmpi.scene import load_scene
+
+    for case in ("zero_viscosity", "droplets_colliding", "thin_filament"):
+        sc = load_scene(stress.HARD / f"{case}.toml")
+        over, _ = stress.quick_overrides(case, stress.HARD / f"{case}.toml")
+        after = stress.oscillation_period(sc) or stress.reference_time(sc)
+        assert over["time.t_end"] == pytest.approx(min(sc.time.t_end, stress.reference_time(sc)
+                                                       + stress.QUICK_AFTER * after))
+        if stress.oscillation_period(sc) is not None:
+            assert over["time.t_end"] >= stress.reference_time(sc) + stress.oscillation_period(sc)
 
 
 def test_short_versions_never_write_into_the_full_summary():
