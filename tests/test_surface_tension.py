@@ -57,17 +57,25 @@ def test_flat_surface_has_zero_fitted_curvature():
     assert np.abs(k[s]).max() < 1e-9
 
 
-def test_droplet_stays_mirror_symmetric_on_one_rank():
+@pytest.mark.parametrize("over", [
+    {},
+    # the potential model with the stabilisers make validate uses (its velocity noise
+    # would amplify any asymmetry of the sums): measured 5.2e-12 R
+    {"surface_tension.model": "potential", "surface_tension.noise_filter": 0.3,
+     "surface_tension.conserve_momentum": True},
+], ids=["csf", "potential"])
+def test_droplet_stays_mirror_symmetric_on_one_rank(over):
     """The study lost left-right symmetry; here neighbour sums run in global-id
     order on a lattice symmetric about the drop centre, the collision and all
     updates are Jacobi-style, and stencils are central: after 200 steps the
-    mirror error is round-off."""
-    sc = load_scene("jobs/droplet_oscillation.toml", {"l0": 1e-4})
+    mirror error about both axes is round-off, for both models."""
+    sc = load_scene("jobs/droplet_oscillation.toml", {"l0": 1e-4, **over})
     sim = Simulation(sc, MPI.COMM_SELF)
     p0 = sim.parts.pos[np.argsort(sim.parts.gid)].copy()
     for _ in range(200):
         sim.step()
-    err = mirror_error(p0, sim.parts.pos[np.argsort(sim.parts.gid)], 1e-3)
+    p = sim.parts.pos[np.argsort(sim.parts.gid)]
+    err = max(mirror_error(p0, p, 1e-3), mirror_error(p0, p, 1e-3, axis=1))
     print(f"mirror error after 200 steps ({sim.t * 1e3:.2f} ms): {err:.2e} R")
     sim.ppe.destroy()
     assert err <= 1e-6
