@@ -339,7 +339,9 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=20, help="timed steps of the <= 1e5 cases (default 20)")
     p.add_argument("--big", action="store_true", help="also the ~1e6-particle dam break (a few minutes)")
     p.add_argument("--big-steps", type=int, default=3, help="timed steps of the 1e6 case (default 3)")
-    p.add_argument("--surface-steps", type=int, default=10, help="timed steps of the surface-tension cases (default 10)")
+    p.add_argument("--surface-steps", type=int, default=30,
+                   help="timed steps of the surface-tension cases (default 30: with 10, their added cost "
+                        "read -20 to +63 %% in runs where 30 steps read +13 to +25 %%)")
     p.add_argument("--steps-3d", type=int, default=10, help="timed steps of the 3D case (default 10)")
     p.add_argument("--no-3d", action="store_true", help="skip the 3D case")
     p.add_argument("--no-surface", action="store_true", help="skip the surface-tension cases")

@@ -286,6 +286,28 @@ def _forces(p, coef, kind=None):
     return F, E, ptr, idx
 
 
+def test_fused_force_and_energy_equal_the_separate_kernels():
+    # the model's one-pass kernel (surface_tension._potential): the same bits as the two loops,
+    # on a disordered drop with a wall row and a coincident pair
+    rng = np.random.default_rng(7)
+    g = grid(2, 12)
+    p = (g[np.hypot(*g.T) < 9] + rng.uniform(-0.2, 0.2, (np.sum(np.hypot(*g.T) < 9), 2))) * L0
+    p = np.vstack([p, p[:1], np.c_[np.arange(-8, 9), np.full(17, -10.0)] * L0])
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    kind[-17:] = 1
+    coef = np.array([2.0, 1.5, 0.0])
+    sel = kind == 0
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, RS * (1 + 1e-9))
+    F, E = np.full((n, 2), 9.0), np.full(n, 9.0)
+    pot.potential_force(p, kind, ptr, idx, L0, RS, coef, sel, F)
+    pot.potential_energy(p, kind, ptr, idx, L0, RS, coef, sel, E)
+    F2, E2 = np.full((n, 2), 7.0), np.full(n, 7.0)
+    pot.potential_force_energy(p, kind, ptr, idx, L0, RS, coef, sel, F2, E2)
+    assert np.array_equal(F, F2) and np.array_equal(E, E2)
+    assert np.abs(F[sel]).max() > 0 and np.all(F[~sel] == 0) and np.all(E2[~sel] == 0)
+
+
 def test_potential_interior_and_flat_surface():
     C = ls.potential_coefficient(SIGMA, L0, RS, 2)
     coef = np.array([C, 0.0, 0.0])

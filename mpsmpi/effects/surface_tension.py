@@ -372,9 +372,8 @@ class SurfaceTension(Effect):
         n = state.n_own
         fl = state.kind[:n] == FLUID
         F = np.zeros((n, self.d))
-        KP.potential_force(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, F)
         e = np.zeros(n)
-        KP.potential_energy(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, e)
+        KP.potential_force_energy(state.pos, state.kind, state.ptr, state.idx, self.l0, self.rs, self.coef, fl, F, e)
         if self.p.conserve_momentum:
             # fluid momentum at t^n (equal masses: the summed velocity), restored in correct()
             self._momentum = fluid_sum(state, state.vel[:n][fl])

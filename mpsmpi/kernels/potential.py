@@ -74,17 +74,30 @@ def _pair_within(pos, kind, coef, rs2, i, j):
 def potential_force(pos, kind, ptr, idx, l0, rs, coef, sel, out):
     """F_i = sum_j coef[kind_j] varphi'(r_ij) r_ij/|r_ij| over j within rs
     (N in 3D, N/m in 2D); sets ``out`` (n_own, d)."""
+    potential_force_energy(pos, kind, ptr, idx, l0, rs, coef, sel, out, np.empty(out.shape[0]))
+
+
+@nb.njit(cache=True)
+def potential_force_energy(pos, kind, ptr, idx, l0, rs, coef, sel, force, energy):
+    """:func:`potential_force` into ``force`` and :func:`potential_energy` into
+    ``energy`` from one pass over the pairs (the model needs both every step; the
+    same sums in the same order, so the same bits as the two kernels)."""
     rs2 = rs * rs
     for i in range(len(ptr) - 1):
-        if not clear_row(out, i, sel):
+        energy[i] = 0.0
+        if not clear_row(force, i, sel):
             continue
+        e = 0.0
         for p in range(ptr[i], ptr[i + 1]):
             j = idx[p]
             c, r2 = _pair_within(pos, kind, coef, rs2, i, j)
-            if c == 0.0 or r2 == 0.0:
+            if c == 0.0:
                 continue
             r = math.sqrt(r2)
-            add_along_pair(pos, i, j, c * dvarphi(r, l0, rs) / r, out)
+            e += c * varphi(r, l0, rs)
+            if r2 != 0.0:
+                add_along_pair(pos, i, j, c * dvarphi(r, l0, rs) / r, force)
+        energy[i] = 0.5 * e
 
 
 @nb.njit(cache=True)
