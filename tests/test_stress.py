@@ -23,7 +23,7 @@ CI_STEPS = 40
 
 # cases whose short version fails a criterion, with what was measured (never loosen a criterion);
 # measured with `python -m mpsmpi.stress --quick --max-steps 40` (2 ranks, session 7: energy cases run their
-# first period and QUICK_AFTER more; dt_near_limit and strong_surface_tension now pass)
+# first period and QUICK_AFTER more; dt_near_limit, strong_surface_tension and zero_viscosity now pass)
 XFAIL = {
     "droplets_colliding": "l0 = 1e-4 (R/l0 = 5 each): DivergenceError at step 201 (t = 4.70 ms, after contact), "
                           "4 particles outside the domain at the neck; escaped = 4",
@@ -31,8 +31,6 @@ XFAIL = {
                                         "steps), escaped = 0, but |volume_change| = 0.065, energy_growth = 0.020",
     "square_droplet_corners": "l0 = 1e-4: DivergenceError at step 270, escaped = 60, |volume_change| = 0.0165",
     "thin_filament": "l0 = 5e-5 (4 particles across): escaped = 20, |volume_change| = 0.045",
-    "zero_viscosity": "l0 = 1e-4: DivergenceError at step 379 (t = 8.9 ms), 4 particles outside the domain; "
-                      "escaped = 128",
 }
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from mpsmpi.effects.velocity_filter import VelocityFilter
+from mpsmpi.effects.velocity_filter import FIT_RADIUS, VelocityFilter, linear_fit_residual
 from mpsmpi.kernels import FLUID
 from mpsmpi.kernels.neighbours import build_neighbour_list
 from mpsmpi.scene import SceneError, load_scene, parse_scene
@@ -26,8 +26,12 @@ def _state(pos, vel):
                            refresh_halo=lambda **kw: None)
 
 
-def _filter(fraction):
-    return VelocityFilter(SimpleNamespace(fraction=fraction), SimpleNamespace(l0=L0), None)
+def _filter(fraction, energy_guard=False):
+    return VelocityFilter(SimpleNamespace(fraction=fraction, energy_guard=energy_guard), SimpleNamespace(l0=L0), None)
+
+
+def _kinetic(v):
+    return 0.5 * (v ** 2).sum()
 
 
 def test_a_linear_field_passes_and_a_fluctuation_loses_its_fraction_with_momentum_kept():
@@ -49,10 +53,39 @@ def test_a_linear_field_passes_and_a_fluctuation_loses_its_fraction_with_momentu
     assert np.abs(st.vel.sum(axis=0) - noisy.sum(axis=0)).max() < 1e-13
 
 
+def test_the_energy_guard_never_adds_kinetic_energy():
+    rng = np.random.default_rng(3)
+    pos = square_lattice(11)
+    pos = pos[(pos ** 2).sum(axis=1) < 5.2 ** 2]
+    noise = 0.01 * rng.standard_normal(pos.shape)
+    # noise alone: the filter dissipates, and the guard leaves its step as it is (same bits)
+    plain, guarded = _state(pos, noise), _state(pos, noise)
+    _filter(0.3).correct(plain)
+    _filter(0.3, energy_guard=True).correct(guarded)
+    assert _kinetic(plain.vel) < _kinetic(noise)
+    assert np.array_equal(plain.vel, guarded.vel)
+    # the same noise on a mode-2 strain chosen against the residual (sum u . r' < 0): the fit passes
+    # the strain untouched, so the plain step's -eps A + eps^2 B / 2 is an energy gain; guarded, none
+    res, _ = linear_fit_residual(_state(pos, noise), FIT_RADIUS * L0)
+    r = res - res.mean(axis=0)
+    strain = np.column_stack([pos[:, 0], -pos[:, 1]])
+    alpha = -10.0 * (abs((noise * r).sum()) + 1e-6) / (strain * r).sum()
+    u = noise + alpha * strain
+    assert (u * r).sum() < 0
+    plain, guarded = _state(pos, u), _state(pos, u)
+    _filter(0.3).correct(plain)
+    _filter(0.3, energy_guard=True).correct(guarded)
+    assert _kinetic(plain.vel) > _kinetic(u)
+    assert _kinetic(guarded.vel) <= _kinetic(u) + 1e-15
+    assert np.abs(guarded.vel.sum(axis=0) - u.sum(axis=0)).max() < 1e-12
+
+
 def test_bad_filter_keys_name_the_key():
     for value in (0.0, -0.1, 1.5):
         with pytest.raises(SceneError, match="velocity_filter.fraction"):
             parse_scene(scene_dict(**{"velocity_filter.fraction": value}), "pool.toml")
+    with pytest.raises(SceneError, match="velocity_filter.energy_guard"):
+        parse_scene(scene_dict(**{"velocity_filter.fraction": 0.1, "velocity_filter.energy_guard": 1.0}), "pool.toml")
     with pytest.raises(SceneError, match="velocity_filter.width"):
         parse_scene(scene_dict(**{"velocity_filter.width": 1.0}), "pool.toml")
 

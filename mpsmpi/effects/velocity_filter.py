@@ -20,6 +20,18 @@ there). It only removes the noise the scene cannot resolve: in a drop at
 zero or water viscosity that noise grows at the surface until particles are
 thrown off (docs/stability.md). Its effect on resolved physics is measured
 in docs/stability.md section 9.
+
+The filter is a smoothing, not a guaranteed dissipation: its change of the
+kinetic energy (equal masses m),
+
+    dKE = m sum_i [-eps u_i . r'_i + (eps^2/2) |r'_i|^2] = m (-eps A + eps^2 B / 2),
+    r'_i = r_i - <r>,  A = sum_i u_i . r'_i,  B = sum_i |r'_i|^2,
+
+has no sign (the fit extrapolates at a one-sided surface); measured, at
+eps = 0.3 it fed an inviscid drop +8 % of its mode energy in the first
+period (docs/stability.md 11.10). With ``energy_guard = true`` each step uses
+eps' = min(eps, max(0, 2A/B)), so dKE <= 0 always (A, B summed over all
+ranks with the mean, in the same message).
 """
 from __future__ import annotations
 
@@ -51,11 +63,25 @@ class VelocityFilter(Effect):
 
     def __init__(self, params, scene, ctx):
         self.fraction = params.fraction
+        self.energy_guard = getattr(params, "energy_guard", False)
         self.radius = FIT_RADIUS * scene.l0
 
     def correct(self, state):
         res, fl = linear_fit_residual(state, self.radius)
+        r = res[fl]
+        d = r.shape[1]
+        cols = [r, np.ones((len(r), 1))]
+        if self.energy_guard:
+            u = state.vel[:state.n_own][fl]
+            cols += [u, (u * r).sum(axis=1, keepdims=True), (r * r).sum(axis=1, keepdims=True)]
+        total = fluid_sum(state, np.hstack(cols))
         # the mean residual stays: a uniform change would alter the fluid's momentum
-        total = fluid_sum(state, np.column_stack([res[fl], np.ones(int(fl.sum()))]))
-        mean = total[:-1] / max(total[-1], 1.0)
-        state.vel[:state.n_own][fl] -= self.fraction * (res[fl] - mean)
+        count = max(total[d], 1.0)
+        mean = total[:d] / count
+        eps = self.fraction
+        if self.energy_guard:
+            a = total[2 * d + 1] - np.dot(mean, total[d + 1:2 * d + 1])     # sum u . (r - <r>)
+            b = total[2 * d + 2] - count * np.dot(mean, mean)             # sum |r - <r>|^2
+            if b > 0.0:
+                eps = min(eps, max(0.0, 2.0 * a / b))
+        state.vel[:state.n_own][fl] -= eps * (r - mean)
