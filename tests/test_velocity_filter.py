@@ -97,7 +97,10 @@ def test_the_filter_is_an_effect_only_when_asked_for():
 
 
 @pytest.mark.mpi(min_size=2)
-def test_filtered_drop_agrees_between_1_and_2_ranks():
-    sc = load_scene("jobs/hard/zero_viscosity.toml", {"l0": 1e-4, "velocity_filter.fraction": 0.1})
+@pytest.mark.parametrize("guard", [False, True], ids=["plain", "energy_guard"])
+def test_filtered_drop_agrees_between_1_and_2_ranks(guard):
+    # the guard's A and B are sums over all ranks, so every rank takes the same fraction
+    sc = load_scene("jobs/hard/zero_viscosity.toml", {"l0": 1e-4, "velocity_filter.fraction": 0.3 if guard else 0.1,
+                                                       "velocity_filter.energy_guard": guard})
     par, _ = compare_rank_counts(sc, 40)
     assert par.step_no == 40
