@@ -97,7 +97,7 @@ class Shifting:
 @dataclass(frozen=True)
 class VelocityFilter:
     fraction: float = 0.05        # eps: share of a particle's deviation from the local linear fit removed per step
-    energy_guard: bool = False    # scale a step's eps down so that the filter never adds kinetic energy
+    energy_guard: bool = True     # scale a step's eps down so that the filter never adds kinetic energy
 
 
 @dataclass(frozen=True)
@@ -397,7 +397,7 @@ def _velocity_filter(t):
     if t is None:
         return None
     f = VelocityFilter(fraction=t.number("fraction", 0.05, positive=True, hi=1.0),
-                       energy_guard=t.boolean("energy_guard", False))
+                       energy_guard=t.boolean("energy_guard", True))
     t.done()
     return f
 

@@ -96,6 +96,14 @@ def test_the_filter_is_an_effect_only_when_asked_for():
     assert sc.effects[-1] == "velocity_filter" and sc.velocity_filter.fraction == 0.1
 
 
+def test_the_energy_guard_is_on_unless_turned_off():
+    # the plain filter can add kinetic energy at a one-sided surface (docs/stability.md 11.10)
+    assert parse_scene(scene_dict(**{"velocity_filter.fraction": 0.1}), "pool.toml").velocity_filter.energy_guard
+    off = parse_scene(scene_dict(**{"velocity_filter.fraction": 0.1, "velocity_filter.energy_guard": False}),
+                      "pool.toml")
+    assert not off.velocity_filter.energy_guard
+
+
 @pytest.mark.mpi(min_size=2)
 @pytest.mark.parametrize("guard", [False, True], ids=["plain", "energy_guard"])
 def test_filtered_drop_agrees_between_1_and_2_ranks(guard):

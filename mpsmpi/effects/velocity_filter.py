@@ -29,9 +29,12 @@ kinetic energy (equal masses m),
 
 has no sign (the fit extrapolates at a one-sided surface); measured, at
 eps = 0.3 it fed an inviscid drop +8 % of its mode energy in the first
-period (docs/stability.md 11.10). With ``energy_guard = true`` each step uses
-eps' = min(eps, max(0, 2A/B)), so dKE <= 0 always (A, B summed over all
-ranks with the mean, in the same message).
+period (docs/stability.md 11.10). With ``energy_guard = true`` (the default
+since session 8) each step uses eps' = min(eps, max(0, 2A/B)), so dKE <= 0
+always (A, B summed over all ranks with the mean, in the same message); at
+eps = 0.1 it binds in few steps (docs/stability.md 12.1), at 0.3 it is what
+keeps an inviscid drop from gaining energy. ``energy_guard = false`` restores
+the plain filter.
 """
 from __future__ import annotations
 
@@ -63,7 +66,7 @@ class VelocityFilter(Effect):
 
     def __init__(self, params, scene, ctx):
         self.fraction = params.fraction
-        self.energy_guard = getattr(params, "energy_guard", False)
+        self.energy_guard = getattr(params, "energy_guard", True)
         self.radius = FIT_RADIUS * scene.l0
 
     def correct(self, state):
