@@ -32,7 +32,9 @@ UNITS = {"dt": "s", "ppe_iterations": "1", "ppe_residual": "1", "kinetic_energy"
          "ppe_detached": "1",
          "x_max": "m", "x_min": "m", "y_max": "m", "y_min": "m", "z_max": "m", "z_min": "m",
          "wall_s": "s", "surface_energy": "J/m^(3-d)", "centroid_x": "m", "centroid_y": "m", "centroid_z": "m",
-         "inertia_xx": "m^2", "inertia_yy": "m^2", "inertia_zz": "m^2", "deformation": "1"}
+         "inertia_xx": "m^2", "inertia_yy": "m^2", "inertia_zz": "m^2", "deformation": "1",
+         # the kinetic energy each stage of the step added (stepper.py docstring)
+         "work_explicit": "J/m^(3-d)", "work_pressure": "J/m^(3-d)", "work_corrections": "J/m^(3-d)"}
 
 
 def default_output_path(scene):

@@ -11,7 +11,14 @@ Per step (SPEC.md, "Semi-implicit step"; Koshizuka & Oka 1996):
    neighbour-count test); PPE over non-surface fluid and wall particles;
 4. u^{n+1} = u* - dt/rho <grad P>  (min-pressure shift),
    r^{n+1} = r* + dt (u^{n+1} - u*);
-5. corrections (collision), diagnostics.
+5. corrections (collision, shifting, filters), diagnostics.
+
+The kinetic energy each stage adds (J; J/m per unit depth in 2D), summed over
+the ranks, is recorded every step as ``work_explicit`` (stage 2: the
+effects' accelerations), ``work_pressure`` (stage 4, including the
+quadratic term m |du|^2 / 2) and ``work_corrections`` (stage 5); they add up
+to the step's change of ``kinetic_energy``. An energy budget read from them
+located where the hard cases gain energy (docs/stability.md 12.2-12.3).
 
 The stepper knows no physics beyond this skeleton: effects come from
 ``mpsmpi.effects.build_effects``, which constructs only those the scene names.
@@ -210,7 +217,9 @@ class Simulation:
             self._toc(f"effect_{e.name}", t0)
         fluid_rows = st.fluid_owned[:, None]
         pos_n = st.pos[:n].copy()
+        ke_n = self._kinetic_energy(st)
         np.add(st.vel[:n], dt * acc, out=st.vel[:n], where=fluid_rows)
+        ke_explicit = self._kinetic_energy(st)
         np.add(st.pos[:n], dt * st.vel[:n], out=st.pos[:n], where=fluid_rows)
         t0 = self._tic()
         st.refresh_halo(pos=True, vel=True)
@@ -262,11 +271,16 @@ class Simulation:
         st.vel[:n] += du
         st.pos[:n] += dt * du
         self._toc("pressure_gradient", t0)
+        ke_pressure = self._kinetic_energy(st)
 
         for e in self.effects:
             t0 = self._tic()
             e.correct(st)
             self._toc(f"effect_{e.name}", t0)
+        # where the step's kinetic energy came from (summed over the ranks in _diagnostics)
+        st.diag_sum["work_explicit"] = ke_explicit - ke_n
+        st.diag_sum["work_pressure"] = ke_pressure - ke_explicit
+        st.diag_sum["work_corrections"] = self._kinetic_energy(st) - ke_pressure
 
         # keep the owned rows
         self.parts = Particles(st.pos[:n].copy(), st.vel[:n].copy(), st.pressure[:n].copy(),
@@ -277,6 +291,11 @@ class Simulation:
         self._diagnostics(st, pnd, surface, its, res, pos_n)
         self._toc("diagnostics", t0)
         return dt
+
+    def _kinetic_energy(self, st):
+        """sum (m/2) |u|^2 over this rank's fluid particles (J; J/m in 2D), m = rho l0^d."""
+        u = st.vel[:st.n_own][st.fluid_owned]
+        return 0.5 * self.ctx.rho * self.scene.l0 ** st.dim * float(np.einsum("ij,ij->", u, u))
 
     def _surface_flags(self, st, pnd):
         """Free surface: n_i < beta n0, or N_i < ratio N0 (Lee et al. 2011).
