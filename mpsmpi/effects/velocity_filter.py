@@ -66,7 +66,7 @@ class VelocityFilter(Effect):
 
     def __init__(self, params, scene, ctx):
         self.fraction = params.fraction
-        self.energy_guard = getattr(params, "energy_guard", True)
+        self.energy_guard = params.energy_guard
         self.radius = FIT_RADIUS * scene.l0
 
     def correct(self, state):
