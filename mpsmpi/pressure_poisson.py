@@ -52,8 +52,8 @@ DEFAULT_OPTIONS_3D = (("pc_hypre_boomeramg_coarsen_type", "HMIS"), ("pc_hypre_bo
 # with preconditioner reuse: a solve that needs more than this many CG iterations
 # beyond the solve right after the last set-up has the next step set it up again
 REUSE_EXTRA_ITERATIONS = 1
-# ... and a step whose rows entering or leaving the system since the last set-up
-# exceed this fraction of all rows sets it up before its solve (stepper.py)
+# ... and a solve whose rows entering or leaving the system since the last set-up
+# exceed this fraction of all rows sets it up before it solves (PressureSolver.solve)
 REUSE_MAX_FLIPS = 1e-3
 
 
@@ -290,6 +290,7 @@ class PressureSolver:
         self._pc_age = None          # solves since the last set-up (None: none in this KSP yet)
         self._pc_its = 0             # iterations of the solve right after that set-up
         self._last_its = 0
+        self._setup_rows = None      # the ``solved`` mask of the last set-up's rows (reuse only)
         # seconds a rank whose solve failed waits for the others to hear of it (then aborts)
         self.failure_timeout = CLEANUP_TIMEOUT_S
         self.renew_ksp()
@@ -324,6 +325,29 @@ class PressureSolver:
         row partition (known only at the solve) renews the KSP and sets up too."""
         return self._pc_age is None or self._pc_age >= self.reuse_steps \
             or self._last_its > self._pc_its + REUSE_EXTRA_ITERATIONS
+
+    def rows_moved(self):
+        """The caller renumbered its rows (re-sorted the particles): a kept
+        hierarchy no longer fits them, so the next solve sets up."""
+        self._setup_rows = None
+
+    def _too_many_flips(self, solved):
+        """Whether more than REUSE_MAX_FLIPS of all rows entered or left the
+        system (``solved``, True for a row that is not an identity row) since
+        the last set-up, or the rows moved (collective; the same on every rank).
+
+        Why: a row entering or leaving the system changes the matrix more than
+        moving particles do, and a kept hierarchy then costs more CG iterations
+        than a set-up (the potential drop flips 1-2 % of its rows a step: 31-97
+        iterations with reuse against 7)."""
+        kept = self._setup_rows
+        flips = int((kept != solved).sum()) if kept is not None and len(kept) == len(solved) else len(solved) + 1
+        counts = np.array([flips, len(solved)], np.int64)
+        if self.comm.Get_size() > 1:
+            from mpi4py import MPI
+
+            counts = self.comm.allreduce(counts, op=MPI.SUM)
+        return counts[0] > REUSE_MAX_FLIPS * counts[1]
 
     def _partition_changed(self, n_loc):
         """True on every rank when any rank's row count differs from the last solve (collective)."""
@@ -389,10 +413,13 @@ class PressureSolver:
         self._A, self._b, self._x = A, A.createVecLeft(), A.createVecRight()
         return A
 
-    def solve(self, indptr, indices, data, rhs, guess, force_setup=False):
+    def solve(self, indptr, indices, data, rhs, guess, solved=None):
         """Solve A x = rhs for this rank's rows; returns (x, iterations, residual).
-        ``force_setup`` (the same on every rank) sets the preconditioner up
-        whatever the reuse schedule says.
+        With preconditioner reuse, ``solved`` (bool per row, False for an
+        identity row standing for a particle off the system) lets the solver
+        set up afresh when too many rows entered or left the system since its
+        last set-up (``_too_many_flips``); None sets up whenever the reuse
+        schedule says so.
 
         The solver keeps the arrays (PETSc works on them when they are of
         PETSc's integer type and float64) until the next solve: the caller
@@ -413,8 +440,10 @@ class PressureSolver:
         b.array[:] = rhs
         x.array[:] = guess
         self.ksp.setOperators(A)
-        setup = force_setup or self.sets_up_next()
+        setup = self.sets_up_next()
         if self.reuse_steps > 0:
+            if solved is not None:
+                setup = self._too_many_flips(solved) or setup
             self.ksp.getPC().setReusePreconditioner(not setup)
         # the set-up on its own first: a BoomerAMG set-up that fails on one rank only (measured on
         # strong_surface_tension: a detached particle pair made that rank's block singular, hypre
@@ -427,6 +456,8 @@ class PressureSolver:
         if setup:
             self.pc_setups += 1
             self._pc_age, self._pc_its = 0, its
+            if solved is not None:
+                self._setup_rows = np.array(solved, np.bool_, copy=True)
         else:
             self._pc_age += 1
         self._last_its = its

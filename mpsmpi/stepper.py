@@ -43,7 +43,7 @@ from .parallel.halo import HaloPlan, migrate
 from .parallel.slabs import balanced_edges
 from .particles import Particles
 from .pressure_anchoring import unanchored_rows
-from .pressure_poisson import REUSE_MAX_FLIPS, PressureSolver, assemble_csr, dirichlet_rhs
+from .pressure_poisson import PressureSolver, assemble_csr, dirichlet_rhs
 
 MASK_ALL = np.array([True, True, True])
 MASK_FLUID_WALL = np.array([True, True, False])
@@ -123,7 +123,6 @@ class Simulation:
                                   scene.pressure.max_it, scene.pressure.preconditioner_reuse_steps, scene.dim)
         self._list_fill = None           # neighbour-list entries per owned particle, last step (buffer size)
         self._unsorted = 0               # steps since the particles were put in cell order (reuse only)
-        self._setup_rows = None          # which rows were solved for at the last set-up (reuse only)
         self.t = 0.0
         self.step_no = 0
         self.timers: dict[str, float] = {}
@@ -139,7 +138,6 @@ class Simulation:
         bit-identical to this one (without reuse every step does both anyway)."""
         if self.scene.pressure.preconditioner_reuse_steps:
             self._unsorted = self.scene.pressure.preconditioner_reuse_steps
-            self._setup_rows = None
 
     def stage_names(self):
         """Every stage whose wall time the diagnostics carry (``time_<stage>``)."""
@@ -205,7 +203,7 @@ class Simulation:
         if not reuse or self.ppe.sets_up_next() or self._unsorted >= reuse:
             self.parts = self.parts.take(cell_order(self.parts.pos, self.parts.gid, self.r_list)[2])
             self._unsorted = 0
-            self._setup_rows = None      # the rows moved: the next solve sets up
+            self.ppe.rows_moved()        # the next solve sets up
         else:
             self._unsorted += 1
         self._toc("neighbour", t0)
@@ -410,21 +408,9 @@ class Simulation:
             dirichlet_rhs(st.pos, st.kind, row_all, st.ptr, st.idx, ctx.re_lap, coef, st.halo_values(p_surface),
                           rhs, sys_all)
         guess = np.where(solved, st.pressure[:n][rows], 0.0)
-        force = False
-        if sc.pressure.preconditioner_reuse_steps:
-            # rows that entered or left the system since the last set-up change the
-            # matrix more than moving particles do: a kept hierarchy then costs more
-            # CG iterations than a set-up (the potential drop flips 1-2 % of its
-            # rows a step: 31-97 iterations with reuse against 7)
-            same = self._setup_rows is not None and len(self._setup_rows) == len(solved)
-            flips = int((self._setup_rows != solved).sum()) if same else len(solved) + 1
-            force = self._allreduce(flips, MPI.SUM) > REUSE_MAX_FLIPS * self._allreduce(len(solved), MPI.SUM)
         self._toc("ppe_assembly", t0)
         t0 = self._tic()
-        setups = self.ppe.pc_setups
-        x, its, res = self.ppe.solve(indptr, cols, vals, rhs, guess, force)
-        if self.ppe.pc_setups > setups:
-            self._setup_rows = solved.copy()
+        x, its, res = self.ppe.solve(indptr, cols, vals, rhs, guess, solved)
         self._toc("ppe_solve", t0)
         pressure = np.zeros(n)
         pressure[rows] = x

@@ -292,7 +292,7 @@ def test_preconditioner_reuse_sets_up_where_rows_enter_and_leave_the_system(monk
     (7.5 on average, l0 = 1e-4, 40 steps) against 6 with a set-up every step.
     More than REUSE_MAX_FLIPS of the rows changed since the last set-up set it
     up before the solve: 5.9 on average, 7 at most, about every other step."""
-    import mpsmpi.stepper as stepper
+    import mpsmpi.pressure_poisson as pressure_poisson
     from mpsmpi.scene import load_scene
     from mpsmpi.stepper import Simulation
 
@@ -311,7 +311,7 @@ def test_preconditioner_reuse_sets_up_where_rows_enter_and_leave_the_system(monk
 
     its0, _ = run(0)
     its1, setups1 = run(10)
-    monkeypatch.setattr(stepper, "REUSE_MAX_FLIPS", 1e9)      # the age and iteration rules alone
+    monkeypatch.setattr(pressure_poisson, "REUSE_MAX_FLIPS", 1e9)      # the age and iteration rules alone
     its2, setups2 = run(10)
     print(f"mean / max CG iterations: every step {its0.mean():.2f} / {its0.max()}, reuse {its1.mean():.2f} / "
           f"{its1.max()} ({setups1} set-ups), without the flip rule {its2.mean():.2f} / {its2.max()} ({setups2})")
