@@ -53,7 +53,10 @@ class Viscosity:
     wall: str = "no_slip"         # "no_slip": walls at rest enter the Laplacian | "slip": they do not
 
 
-SURFACE_FADE_DEFAULT = 0.1   # CSF all-point fit; 0.3 and 0 measured worse (docs/stability.md section 6)
+# the default of the 2D CSF all-point fit; 0.3 and 0 measured worse (docs/stability.md section 6).
+# 3D scenes default to 0: with the fade the 3D sessile drop did not settle (theta0 = 120:
+# 141 deg at 10 ms, 85 at 20; binary 115-119 from 4 ms on; docs/3d.md, "The faded fit points in 3D")
+SURFACE_FADE_DEFAULT = 0.1
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class SurfaceTension:
     fit_radius: float = 4.0       # / l0, radius of the surface fit
     fit_points: str = "all"       # CSF fit points: "all" flagged surface particles | "outer" (outermost layer)
     surface_fade: float = 0.0     # CSF fit: > 0 weights fit/smoothing points by clip((beta - n/n0)/fade, 0, 1);
-                                  # the parser sets SURFACE_FADE_DEFAULT for the all-point fit unless given
+                                  # the parser sets SURFACE_FADE_DEFAULT for the 2D all-point fit unless given
     coupling: str = "pressure"    # CSF: "pressure" (P = sigma kappa on the surface) | "force" (body force)
     rs: float = 3.1               # potential cut-off radius / l0
     scaling: str = "plain"        # potential: "plain" (calibrated pair force) | "ishii" (study eq. 14)
@@ -336,7 +339,7 @@ def _viscosity(t):
     return v
 
 
-def _surface_tension(t):
+def _surface_tension(t, dim):
     if t is None:
         return None
     s = SurfaceTension(
@@ -357,10 +360,11 @@ def _surface_tension(t):
     for k in ("rs", "scaling", "noise_filter", "conserve_momentum"):
         if s.model == "csf" and t.has(k):
             raise t.err(k, "applies to model = 'potential' only")
-    if not t.has("surface_fade") and s.model == "csf" and s.curvature == "fit" and s.fit_points == "all":
-        # the all-point fit fades its points by default: binary flags made every
+    if not t.has("surface_fade") and s.model == "csf" and s.curvature == "fit" and s.fit_points == "all" \
+            and dim == 2:
+        # the 2D all-point fit fades its points by default: binary flags made every
         # flag flip jump the neighbours' Laplace pressure by ~0.4 sigma/R
-        # (docs/stability.md section 6)
+        # (docs/stability.md section 6); 3D keeps binary points (SURFACE_FADE_DEFAULT)
         s = replace(s, surface_fade=SURFACE_FADE_DEFAULT)
     if s.surface_fade > 0 and (s.curvature != "fit" or s.fit_points != "all"):
         raise t.err("surface_fade", "applies to curvature = 'fit' with fit_points = 'all' only")
@@ -585,7 +589,7 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
     material = _material(root.sub("material"))
     gravity = _gravity(root.sub("gravity"), dim)
     viscosity = _viscosity(root.sub("viscosity"))
-    surface_tension = _surface_tension(root.sub("surface_tension"))
+    surface_tension = _surface_tension(root.sub("surface_tension"), dim)
     wetting = _wetting(root.sub("wetting"))
     collision = _collision(root.sub("collision"))
     shifting = _shifting(root.sub("shifting"))

@@ -109,11 +109,12 @@ def test_potential_coefficient_3d_is_0_0756_sigma_over_l0():
     assert C * S / 1e-8 == pytest.approx(2 * 0.0728)
 
 
-@pytest.mark.parametrize("fit_points", ["all", "outer"])
-def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_points):
+@pytest.mark.parametrize("fit_points,fade", [("all", None), ("all", 0.1), ("outer", None)])
+def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_points, fade):
     """The SurfaceTension effect on a static 3D lattice sphere sets P = sigma kappa
-    on the surface: mean 2 sigma / R within 5 % (both fit-point choices; with
-    "outer" the particles under the outer layer carry its curvature too)."""
+    on the surface: mean 2 sigma / R within 5 % (both fit-point choices, and the
+    faded points of surface_fade = 0.1, not the 3D default; with "outer" the particles under the
+    outer layer carry its curvature too)."""
     from mpi4py import MPI
 
     from mpsmpi.scene import parse_scene
@@ -121,9 +122,12 @@ def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_poin
     from mpsmpi.parallel.halo import HaloPlan
 
     R, l0, sigma = 1e-3, 1e-4, 0.0728
+    st_table = {"model": "csf", "sigma": sigma, "fit_points": fit_points}
+    if fade is not None:
+        st_table["surface_fade"] = fade
     sc = parse_scene({"name": "s", "dim": 3, "l0": l0,
                       "domain": {"lo": [-2e-3] * 3, "hi": [2e-3] * 3}, "time": {"t_end": 1e-3, "dt_max": 1e-5},
-                      "surface_tension": {"model": "csf", "sigma": sigma, "fit_points": fit_points},
+                      "surface_tension": st_table,
                       "fluid": [{"shape": "sphere", "center": [0.0, 0.0, 0.0], "radius": R}]})
     sim = Simulation(sc, MPI.COMM_SELF)
     try:
@@ -142,7 +146,8 @@ def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_poin
     finally:
         sim.ppe.destroy()
     jump = p_surf[surface].mean()
-    print(f"\n3D effect ({fit_points}): mean surface pressure {jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa, "
+    print(f"\n3D effect ({fit_points}, fade {sc.surface_tension.surface_fade}): mean surface pressure "
+          f"{jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa, "
           f"min {p_surf[surface].min():.1f}")
     assert abs(jump - 2 * sigma / R) / (2 * sigma / R) < 0.05
     assert p_surf[surface].min() > 0.5 * 2 * sigma / R    # every flagged particle carries a Laplace jump

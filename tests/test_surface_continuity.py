@@ -141,6 +141,22 @@ def test_bad_surface_fade_names_file_and_key(over, reason):
     assert msg.startswith(path) and ": surface_tension.surface_fade:" in msg and reason in msg, msg
 
 
+def test_the_fade_is_a_2d_default_only():
+    """2D CSF scenes fade their fit points unless told; 3D ones keep the binary
+    points (with the fade the 3D sessile drop at theta0 = 120 overshot to 141
+    deg and sank to 85 by 20 ms; binary 117.1: docs/3d.md), and a scene's own
+    value wins in either dimension."""
+    from mpsmpi.scene import SURFACE_FADE_DEFAULT
+
+    assert load_scene("jobs/droplet_oscillation.toml").surface_tension.surface_fade == SURFACE_FADE_DEFAULT
+    assert load_scene("jobs/3d/sessile_drop.toml").surface_tension.surface_fade == 0.0
+    assert load_scene("jobs/3d/droplet_oscillation.toml").surface_tension.surface_fade == 0.0
+    assert load_scene("jobs/3d/sessile_drop.toml",
+                      {"surface_tension.surface_fade": 0.1}).surface_tension.surface_fade == 0.1
+    assert load_scene("jobs/droplet_oscillation.toml",
+                      {"surface_tension.surface_fade": 0.0}).surface_tension.surface_fade == 0.0
+
+
 @pytest.mark.mpi(min_size=2)
 def test_faded_csf_drop_agrees_between_1_and_2_ranks():
     # the point weights and the weighted smoothing need their halo values
