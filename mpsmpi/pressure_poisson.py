@@ -135,6 +135,12 @@ def _assemble(pos, kind, row_of, col_ok, ptr, idx, re, coef, diag_extra, indptr,
     return _assemble_d(pos, kind, row_of, col_ok, ptr, idx, re, coef, diag_extra, indptr, cols_out, vals_out, d)
 
 
+def _system_mask(row_of, in_system):
+    """Bool per local particle: its unknown is in the system (``in_system``;
+    by default every particle with a row, ``row_of >= 0``)."""
+    return np.ascontiguousarray(row_of >= 0 if in_system is None else in_system, dtype=np.bool_)
+
+
 def assemble_csr(pos, kind, row_of, ptr, idx, re, coef, diag_extra, int_type=np.int32, in_system=None):
     """(indptr, indices, data) of this rank's rows of A, global column ids.
 
@@ -144,7 +150,7 @@ def assemble_csr(pos, kind, row_of, ptr, idx, re, coef, diag_extra, int_type=np.
     ``indices`` and ``data`` are views of buffers with a small margin: the
     solver hands them to PETSc without a copy.
     """
-    col_ok = np.ascontiguousarray(row_of >= 0 if in_system is None else in_system, dtype=np.bool_)
+    col_ok = _system_mask(row_of, in_system)
     n_rows = int((row_of[: len(ptr) - 1] >= 0).sum())
     indptr = np.zeros(n_rows + 1, int_type)
     # the list reaches beyond re (skin, longer-range effects) and holds dummy and
@@ -456,7 +462,7 @@ class PressureSolver:
         if setup:
             self.pc_setups += 1
             self._pc_age, self._pc_its = 0, its
-            if solved is not None:
+            if self.reuse_steps > 0 and solved is not None:
                 self._setup_rows = np.array(solved, np.bool_, copy=True)
         else:
             self._pc_age += 1
@@ -542,7 +548,7 @@ def dirichlet_rhs(pos, kind, row_of, ptr, idx, re, coef, p_dirichlet, out, in_sy
     system, not dummy) of every system row i: the known boundary values moved
     to the right-hand side of A P = b (Pa/m^2). ``in_system`` as in
     :func:`assemble_csr` (identity rows take nothing)."""
-    col_ok = np.ascontiguousarray(row_of >= 0 if in_system is None else in_system, dtype=np.bool_)
+    col_ok = _system_mask(row_of, in_system)
     _dirichlet_rhs(pos, kind, row_of, col_ok, ptr, idx, re, coef, p_dirichlet, out)
 
 
