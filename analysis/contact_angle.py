@@ -330,3 +330,48 @@ def contact_angle_3d(surface_points, wall_z, exclude_below=None, offset=0.0):
 
 
 __all__ += ["fit_sphere", "contact_angle_3d"]
+
+
+def spherical_cap_volume(base_radius, theta_deg):
+    """Volume of a spherical cap of wetted radius ``a`` and contact angle theta:
+    V = pi R^3 (2 - 3 cos theta + cos^3 theta) / 3 with R = a / sin theta
+    (units of ``a``^3; theta in (0, 180) deg)."""
+    th = math.radians(theta_deg)
+    c = math.cos(th)
+    R = base_radius / math.sin(th)
+    return math.pi * R ** 3 * (2.0 - 3.0 * c + c ** 3) / 3.0
+
+
+def cap_angle_from_wetted_radius(volume, base_radius):
+    """Contact angle (deg) of the spherical cap of ``volume`` that wets a disc of
+    ``base_radius``: the angle a drop of that volume would need if its contact
+    line sat where it is (no gravity; the 3D sessile drop's Bond number rho g R^2
+    / sigma = 0.13). V(theta) at fixed a rises monotonically from 0 (theta -> 0)
+    to infinity (theta -> 180), so bisection finds it. Unlike the sphere fit of
+    the cap above the contact line (:func:`contact_angle_3d`) it sees a drop
+    whose line has not moved."""
+    if not (volume > 0 and base_radius > 0):
+        raise ValueError(f"volume and base_radius must be positive, got {volume}, {base_radius}")
+    lo, hi = 1e-6, 180.0 - 1e-6
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if spherical_cap_volume(base_radius, mid) < volume:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def wetted_radius_3d(positions, wall_z, l0):
+    """Wetted radius of a 3D drop on a floor at ``wall_z``: the outermost centre of
+    the first fluid layer (z - wall_z < l0) from the layer's centroid, + l0/2
+    (particle centres lie l0/2 inside the liquid's boundary), in m."""
+    p = np.asarray(positions, dtype=float)
+    row = p[p[:, 2] - wall_z < l0]
+    if len(row) == 0:
+        return math.nan
+    c = row[:, :2].mean(axis=0)
+    return float(np.max(np.hypot(row[:, 0] - c[0], row[:, 1] - c[1]))) + 0.5 * l0
+
+
+__all__ += ["spherical_cap_volume", "cap_angle_from_wetted_radius", "wetted_radius_3d"]

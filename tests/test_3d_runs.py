@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from analysis.contact_angle import contact_angle_3d, fit_sphere
+from analysis.contact_angle import (cap_angle_from_wetted_radius, contact_angle_3d, fit_sphere,
+                                    spherical_cap_volume, wetted_radius_3d)
 from analysis.dam_break import front_error, surge_front
 from analysis.hydrostatic import bottom_pressure
 from analysis.oscillation import aspect_signal, deformation, extents
@@ -125,6 +126,39 @@ def test_contact_angle_3d_of_a_spherical_cap(theta):
     assert res["base_radius"] == pytest.approx(R * math.sin(math.radians(theta)), rel=2e-2)
     xc, yc, zc2, R2 = fit_sphere(pts)
     assert (xc, yc) == pytest.approx((0.1e-3, -0.2e-3), abs=5e-6)
+
+
+@pytest.mark.parametrize("theta", [20.0, 60.0, 90.0, 120.0, 160.0])
+def test_cap_angle_from_wetted_radius_inverts_the_cap_volume(theta):
+    a = 0.7e-3
+    V = spherical_cap_volume(a, theta)
+    assert cap_angle_from_wetted_radius(V, a) == pytest.approx(theta, abs=1e-6)
+    if theta == 90.0:
+        assert V == pytest.approx(2 * math.pi * a ** 3 / 3)
+
+
+def test_wetted_radius_of_a_lattice_cap_gives_its_angle():
+    """Lattice spherical caps of radius R/l0 = 12 cut by a floor (first layer centres
+    l0/2 above it, as the scenes build them): the equal-volume cap on the wetted
+    radius reads 58.4 / 88.0 / 114.5 deg for 60 / 90 / 120 (R/l0 = 10, two
+    centre offsets: 57.2-58.7 / 84.1-85.0 / 113.4-115.8; the bottom row's
+    staircase and the l0/2 offset, which over-reads the radius where the surface
+    overhangs the line): a diagnostic within 8 deg, reported beside the sphere
+    fit, not a target. A drop whose line has not moved (a hemisphere's foot,
+    10.4 l0, under a 120 deg cap's volume) reads below 90."""
+    from mpsmpi import lattice_sums as ls
+
+    l0, R = 1.0, 12.0
+    p = ls.lattice_offsets(3, 30).astype(float) + 0.5
+    for theta in (60.0, 90.0, 120.0):
+        zc = -R * math.cos(math.radians(theta))
+        cap = p[(np.linalg.norm(p - [0.5, 0.5, zc], axis=1) <= R) & (p[:, 2] > 0)]
+        got = cap_angle_from_wetted_radius(len(cap) * l0 ** 3, wetted_radius_3d(cap, 0.0, l0))
+        print(f"\nlattice cap {theta} deg, R/l0 = {R}: {len(cap)} particles, wetted-radius angle {got:.1f} deg")
+        assert abs(got - theta) < 8.0
+    assert cap_angle_from_wetted_radius(spherical_cap_volume(7.3, 120.0), 10.4) < 90.0
+    with pytest.raises(ValueError, match="positive"):
+        cap_angle_from_wetted_radius(1.0, 0.0)
 
 
 def test_contact_angle_3d_rejects_bad_input():
