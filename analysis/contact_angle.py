@@ -362,6 +362,17 @@ def cap_angle_from_wetted_radius(volume, base_radius):
     return 0.5 * (lo + hi)
 
 
+def cap_angle_from_height(volume, height):
+    """Contact angle (deg) of the spherical cap of ``volume`` and apex ``height``:
+    V = pi h^2 (3 R - h) / 3 with h = R (1 - cos theta), so V / h^3 = pi (3 / (1 -
+    cos theta) - 1) / 3 and 1 - cos theta = 3 / (3 V / (pi h^3) + 1). It reads the
+    drop's shape as a whole, foot included (no gravity: a sagging drop reads low)."""
+    if not (volume > 0 and height > 0):
+        raise ValueError(f"volume and height must be positive, got {volume}, {height}")
+    c = 1.0 - 3.0 / (3.0 * volume / (math.pi * height ** 3) + 1.0)
+    return math.degrees(math.acos(min(max(c, -1.0), 1.0)))
+
+
 def wetted_radius_3d(positions, wall_z, l0):
     """Wetted radius of a 3D drop on a floor at ``wall_z``: the outermost centre of
     the first fluid layer (z - wall_z < l0) from the layer's centroid, + l0/2
@@ -374,4 +385,4 @@ def wetted_radius_3d(positions, wall_z, l0):
     return float(np.max(np.hypot(row[:, 0] - c[0], row[:, 1] - c[1]))) + 0.5 * l0
 
 
-__all__ += ["spherical_cap_volume", "cap_angle_from_wetted_radius", "wetted_radius_3d"]
+__all__ += ["spherical_cap_volume", "cap_angle_from_wetted_radius", "cap_angle_from_height", "wetted_radius_3d"]

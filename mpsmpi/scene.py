@@ -65,6 +65,8 @@ class SurfaceTension:
     sigma: float = 0.0728
     re_st: float = 3.1            # step-weight radius / l0 (CSF)
     smoothing: int = 4            # passes of curvature smoothing over surface neighbours (CSF)
+    smoothing_filter: str = "average"  # CSF: "average" (the passes) | "twicing" (2 S - S^2: the passes, plus
+                                       # the passes of the residual; keeps smooth modes, docs/3d.md "Twicing")
     curvature: str = "fit"        # CSF curvature: "fit" (surface-particle fit) | "count" (n_st, SPEC)
     fit_radius: float = 4.0       # / l0, radius of the surface fit
     fit_points: str = "all"       # CSF fit points: "all" flagged surface particles | "outer" (outermost layer)
@@ -347,6 +349,7 @@ def _surface_tension(t, dim):
         sigma=t.number("sigma", positive=True),
         re_st=t.number("re_st", 3.1, lo=1.5, hi=6.0),
         smoothing=t.number("smoothing", 4, nonneg=True, integer=True),
+        smoothing_filter=t.string("smoothing_filter", "average", choices=("average", "twicing")),
         curvature=t.string("curvature", "fit", choices=("fit", "count")),
         fit_radius=t.number("fit_radius", 4.0, lo=2.0, hi=6.0),
         fit_points=t.string("fit_points", "all", choices=("all", "outer")),
@@ -368,7 +371,7 @@ def _surface_tension(t, dim):
         s = replace(s, surface_fade=SURFACE_FADE_DEFAULT)
     if s.surface_fade > 0 and (s.curvature != "fit" or s.fit_points != "all"):
         raise t.err("surface_fade", "applies to curvature = 'fit' with fit_points = 'all' only")
-    for k in ("re_st", "smoothing", "curvature", "fit_radius", "fit_points", "coupling", "surface_fade"):
+    for k in ("re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points", "coupling", "surface_fade"):
         if s.model == "potential" and t.has(k):
             raise t.err(k, "applies to model = 'csf' only")
     t.done()

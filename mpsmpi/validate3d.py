@@ -190,15 +190,18 @@ def sessile_angle(sc, out):
     return contact_angle_3d(x[surf], z_wall, exclude_below=1.5 * sc.l0, offset=0.5 * sc.l0)
 
 
-def wetted_radius_angle(sc, out):
-    """Contact angle (deg) of the spherical cap with the last frame's fluid volume
-    (particle count x l0^3) and wetted radius (``analysis.contact_angle.wetted_radius_3d``)."""
-    from analysis.contact_angle import cap_angle_from_wetted_radius, wetted_radius_3d
+def cap_angles(sc, out):
+    """(apex, wetted) contact angles (deg) of the spherical caps with the last frame's
+    fluid volume (particle count x l0^3) and its apex height (top centre + l0/2) or
+    wetted radius (``analysis.contact_angle.wetted_radius_3d``)."""
+    from analysis.contact_angle import cap_angle_from_height, cap_angle_from_wetted_radius, wetted_radius_3d
     from .output import open_frames
 
     x = open_frames(out).position.values[-1]
-    a = wetted_radius_3d(x, sc.walls[0].lo[2], sc.l0)
-    return cap_angle_from_wetted_radius(len(x) * sc.l0 ** 3, a)
+    z_wall = sc.walls[0].lo[2]
+    V = len(x) * sc.l0 ** 3
+    apex = cap_angle_from_height(V, float(x[:, 2].max()) - z_wall + 0.5 * sc.l0)
+    return apex, cap_angle_from_wetted_radius(V, wetted_radius_3d(x, z_wall, sc.l0))
 
 
 def sessile_drop_3d(np_, quick=False):
@@ -209,12 +212,16 @@ def sessile_drop_3d(np_, quick=False):
         theta = sc.wetting.contact_angle
         res = sessile_angle(sc, out)
         info = V._run_info(out)
-        wet = wetted_radius_angle(sc, out)
+        apex, wet = cap_angles(sc, out)
+        # the sphere fit reads the cap above 1.5 l0 only: a drop whose contact line has not
+        # moved can show the target angle there (the 120 deg CSF drop, docs/3d.md, "Sessile drops:
+        # the shape"); the equal-volume caps through the apex and on the wetted radius read the
+        # whole drop (reported: lattice caps read 59.8-60.1 / 120.2-120.7 and 57-59 / 113-116 deg
+        # for 60 / 120 by them, tests/test_3d_runs.py)
         return [V.record(case, "equilibrium contact angle (deg), sphere fit", theta, res["angle_deg"],
                          res["angle_deg"] - theta, 5.0, info),
-                # the sphere fit reads the cap above 1.5 l0 only: a drop whose contact line has not
-                # moved can show the target angle there (the 120 deg CSF drop, docs/3d.md)
-                # reported: lattice caps read 57-59 / 113-116 deg for 60 / 120 by it (tests/test_3d_runs.py)
+                V.record(case, "contact angle (deg) of the equal-volume spherical cap through the apex",
+                         theta, apex, apex - theta, None, info),
                 V.record(case, "contact angle (deg) of the equal-volume spherical cap on the wetted radius",
                          theta, wet, wet - theta, None, info)]
 

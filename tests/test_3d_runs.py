@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from analysis.contact_angle import (cap_angle_from_wetted_radius, contact_angle_3d, fit_sphere,
+from analysis.contact_angle import (cap_angle_from_height, cap_angle_from_wetted_radius, contact_angle_3d, fit_sphere,
                                     spherical_cap_volume, wetted_radius_3d)
 from analysis.dam_break import front_error, surge_front
 from analysis.hydrostatic import bottom_pressure
@@ -159,6 +159,27 @@ def test_wetted_radius_of_a_lattice_cap_gives_its_angle():
     assert cap_angle_from_wetted_radius(spherical_cap_volume(7.3, 120.0), 10.4) < 90.0
     with pytest.raises(ValueError, match="positive"):
         cap_angle_from_wetted_radius(1.0, 0.0)
+
+
+def test_apex_height_of_a_lattice_cap_gives_its_angle():
+    """The equal-volume cap through the apex (top centre + l0/2) on the lattice caps
+    of R/l0 = 10 and 12: 60.1 / 90.4 / 120.7 and 59.8 / 90.1 / 120.2 deg for 60 / 90 /
+    120 (30 and 150 deg: 20-42 / 147-155, too thin or too round for the lattice)."""
+    from mpsmpi import lattice_sums as ls
+
+    p = ls.lattice_offsets(3, 30).astype(float) + 0.5
+    for R in (10.0, 12.0):
+        for theta in (60.0, 90.0, 120.0):
+            zc = -R * math.cos(math.radians(theta))
+            cap = p[(np.linalg.norm(p - [0.5, 0.5, zc], axis=1) <= R) & (p[:, 2] > 0)]
+            got = cap_angle_from_height(float(len(cap)), float(cap[:, 2].max()) + 0.5)
+            print(f"\nlattice cap {theta} deg, R/l0 = {R}: apex angle {got:.1f} deg")
+            assert abs(got - theta) < 1.0
+    h = 0.4
+    assert cap_angle_from_height(math.pi * h ** 2 * (3 * 1.0 - h) / 3, h) == pytest.approx(
+        math.degrees(math.acos(1 - h)))
+    with pytest.raises(ValueError, match="positive"):
+        cap_angle_from_height(1.0, -1.0)
 
 
 def test_contact_angle_3d_rejects_bad_input():

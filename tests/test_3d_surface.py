@@ -155,6 +155,73 @@ def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_poin
     assert math.isfinite(st.diag_sum["surface_energy"]) and st.diag_sum["surface_energy"] > 0
 
 
+def _effect_surface_pressure(fluid, st_table, l0=1e-4):
+    """(positions, surface flags, P = sigma kappa) of the SurfaceTension effect on the
+    static lattice of one ``fluid`` table (3D, one rank, as the stepper calls it)."""
+    from mpi4py import MPI
+
+    from mpsmpi.scene import parse_scene
+    from mpsmpi.stepper import Simulation, StepState
+    from mpsmpi.parallel.halo import HaloPlan
+
+    sc = parse_scene({"name": "s", "dim": 3, "l0": l0,
+                      "domain": {"lo": [-2e-3] * 3, "hi": [2e-3] * 3}, "time": {"t_end": 1e-3, "dt_max": 1e-5},
+                      "surface_tension": st_table, "fluid": [fluid]})
+    sim = Simulation(sc, MPI.COMM_SELF)
+    try:
+        (eff,) = sim.effects
+        plan = HaloPlan(sim.comm, sim.edges, sim.parts.pos[:, 0], sim.r_list)
+        st = StepState(sim.parts, plan.gather(sim.parts), plan, 1e-5, sim.ctx)
+        st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = build_neighbour_list(st.pos, st.gid, st.n_own, sim.r_list,
+                                                                       sim.ctx.re_pnd + sim.ctx.skin)
+        pnd = np.zeros(st.n_own)
+        number_density(st.pos, st.kind, st.ptr, st.idx, sim.ctx.re_pnd, np.array([True] * 3), pnd)
+        st.pnd = pnd
+        surface = sim._surface_flags(st, pnd)
+        p_surf = np.zeros(st.n_own)
+        eff.surface_pressure(st, surface, p_surf)
+    finally:
+        sim.ppe.destroy()
+    return st.pos[: st.n_own].copy(), surface, p_surf
+
+
+def test_twicing_keeps_the_spheroid_curvature_difference_the_average_smooths_away():
+    """Static prolate lattice spheroid (semi-axes 11.8 / 10 / 10 l0, the 3D drop's
+    mode-2 shape at deformation ~0.16): the pole-equator difference of the
+    surface pressure sigma kappa, exact sigma (2a/b^2 - 1/b - b/a^2) = 46.7 Pa.
+    Measured: the unsmoothed fit 0.925 of it (scatter about the exact sigma
+    kappa 37.8 Pa), four passes of the average (the default) 0.814 (4.4 Pa),
+    twicing (the same passes, plus the passes of the residual) 0.937 (7.1 Pa)."""
+    a, b, l0, sigma = 1.18e-3, 1.0e-3, 1e-4, 0.0728
+    fluid = {"shape": "ellipsoid", "center": [0.0, 0.0, 0.0], "semi_axes": [a, b, b]}
+
+    def exact(x):
+        """Total curvature of the spheroid x = a cos t, rho = b sin t at the point's t
+        (cos t ~ x/a): meridional a b / q^1.5 + azimuthal a / (b q^0.5), q = a^2 sin^2 t + b^2 cos^2 t."""
+        u = np.clip(x[:, 0] / a, -1, 1)
+        q = a ** 2 * (1 - u ** 2) + b ** 2 * u ** 2
+        return a * b / q ** 1.5 + a / (b * np.sqrt(q))
+
+    res = {}
+    for filt, smoothing in (("average", 0), ("average", 4), ("twicing", 4)):
+        x, surf, p = _effect_surface_pressure(fluid, {"model": "csf", "sigma": sigma, "smoothing": smoothing,
+                                                      "smoothing_filter": filt})
+        xs, ps = x[surf], p[surf]
+        pole = np.abs(xs[:, 0]) > 0.85 * a
+        equator = np.abs(xs[:, 0]) < 0.15 * a
+        diff = ps[pole].mean() - ps[equator].mean()
+        scatter = np.std(ps - sigma * exact(xs))
+        res[(filt, smoothing)] = (diff, scatter)
+    ref = sigma * (2 * a / b ** 2 - 1 / b - b / a ** 2)
+    for k, (diff, scatter) in res.items():
+        print(f"\nspheroid a/b = {a / b:.2f}, {k}: pole - equator {diff:.1f} Pa = {diff / ref:.3f} of exact "
+              f"({ref:.1f}); scatter about exact {scatter:.1f} Pa")
+    avg, tw, raw = res[("average", 4)], res[("twicing", 4)], res[("average", 0)]
+    assert abs(tw[0] / ref - 1) < abs(avg[0] / ref - 1)      # twicing keeps more of the mode
+    assert abs(tw[0] / ref - 1) < 0.15
+    assert tw[1] < raw[1]                                    # and still smooths the fit's noise
+
+
 @pytest.mark.parametrize("centre", [(0.0, 0.0, 0.0), (0.3, 0.1, 0.6)])
 def test_outer_fit_follows_a_stretched_spheroid_with_a_thickened_polar_shell(centre):
     """R/l0 = 10 sphere strained to a prolate spheroid (a/b = e^0.3 = 1.35, the 3D

@@ -220,17 +220,20 @@ class SurfaceTension(Effect):
         else:
             kappa = out["kappa"]
         if pts_all.dtype != np.bool_:
-            kappa = self._faded_smoothing(state, surface_local, pts_all, kappa)
+            smooth = lambda k: self._faded_smoothing(state, surface_local, pts_all, k)  # noqa: E731
             smooth_sel = surface_local
         else:
             # with outer fit points the smoothing runs over the outer layer, which then hands its curvature down
             smooth_sel = pts_all
-            for _ in range(self.p.smoothing):
-                kfull = state.halo_values(kappa)
-                ks = np.zeros(state.n_own)
-                K.smooth_on_surface(state.pos, state.ptr, state.idx, kfull, smooth_sel, self.consts.re_st * self.l0,
-                                    ks)
-                kappa = np.where(smooth_sel[: state.n_own], ks, 0.0)
+            smooth = lambda k: self._smoothing(state, smooth_sel, k)  # noqa: E731
+        kappa_s = smooth(kappa)
+        if self.p.smoothing_filter == "twicing":
+            # Tukey's twicing, S2 = 2 S - S^2: where the passes S keep a fraction f of a
+            # mode, S2 keeps 1 - (1 - f)^2, so a smooth mode (f near 1) is kept almost whole
+            # while the lattice noise (f near 0) is still removed. The average's loss of the
+            # 3D drop's mode-2 curvature lengthened its period (docs/3d.md, "Twicing")
+            kappa_s = kappa_s + smooth(kappa - kappa_s)
+        kappa = kappa_s
         if smooth_sel is not surface_local:
             ks = np.zeros(state.n_own)
             spread_from_points(state.pos, state.ptr, state.idx, state.halo_values(kappa), surface_local, smooth_sel,
@@ -272,6 +275,16 @@ class SurfaceTension(Effect):
         pnd = state.pnd if state.pnd is not None else state.pnd_n
         surface_fade_weight(pnd, self.n0, self.beta, self.p.surface_fade, surface_local[:n], w)
         return w
+
+    def _smoothing(self, state, points, kappa):
+        """``smoothing`` passes of the average over the surface ``points`` (``smooth_on_surface``,
+        radius re_st); kappa is 0 elsewhere."""
+        for _ in range(self.p.smoothing):
+            ks = np.zeros(state.n_own)
+            K.smooth_on_surface(state.pos, state.ptr, state.idx, state.halo_values(kappa), points,
+                                self.consts.re_st * self.l0, ks)
+            kappa = np.where(points[: state.n_own], ks, 0.0)
+        return kappa
 
     def _faded_smoothing(self, state, surface_local, weight, kappa):
         """``smoothing`` passes of the ``weight``-weighted average over the surface
