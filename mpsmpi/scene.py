@@ -371,7 +371,8 @@ def _surface_tension(t, dim):
         s = replace(s, surface_fade=SURFACE_FADE_DEFAULT)
     if s.surface_fade > 0 and (s.curvature != "fit" or s.fit_points != "all"):
         raise t.err("surface_fade", "applies to curvature = 'fit' with fit_points = 'all' only")
-    for k in ("re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points", "coupling", "surface_fade"):
+    for k in ("re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points", "coupling",
+              "surface_fade"):
         if s.model == "potential" and t.has(k):
             raise t.err(k, "applies to model = 'csf' only")
     t.done()

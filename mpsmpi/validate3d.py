@@ -220,9 +220,9 @@ def sessile_drop_3d(np_, quick=False):
         # for 60 / 120 by them, tests/test_3d_runs.py)
         return [V.record(case, "equilibrium contact angle (deg), sphere fit", theta, res["angle_deg"],
                          res["angle_deg"] - theta, 5.0, info),
-                V.record(case, "contact angle (deg) of the equal-volume spherical cap through the apex",
+                V.record(case, "apex-height cap angle (deg), equal-volume spherical cap",
                          theta, apex, apex - theta, None, info),
-                V.record(case, "contact angle (deg) of the equal-volume spherical cap on the wetted radius",
+                V.record(case, "wetted-radius cap angle (deg), equal-volume spherical cap",
                          theta, wet, wet - theta, None, info)]
 
     records = []
