@@ -36,8 +36,10 @@ def test_3d_dam_break_agrees_between_1_and_2_ranks():
 
 
 @pytest.mark.mpi(min_size=2)
-def test_3d_csf_drop_agrees_between_1_and_2_ranks():
+@pytest.mark.parametrize("smoothing_filter", ["average", "twicing"])
+def test_3d_csf_drop_agrees_between_1_and_2_ranks(smoothing_filter):
     # R/l0 = 6 sphere (~900 particles), mode-2 start: curvature fit, smoothing and halo kappa in 3D
-    sc = load_scene("jobs/3d/droplet_oscillation.toml", {"l0": 1.0e-3 / 6})
+    sc = load_scene("jobs/3d/droplet_oscillation.toml", {"l0": 1.0e-3 / 6,
+                                                         "surface_tension.smoothing_filter": smoothing_filter})
     par, ser = _compare(sc, 8)
     assert par.diag["surface_energy"] == pytest.approx(ser.diag["surface_energy"], rel=1e-6)

@@ -82,7 +82,9 @@ def test_3d_dam_break_front_within_10_percent_of_martin_moyce(tmp_path):
 @pytest.mark.xfail(reason="measured with the 3D default binary fit points (session 10): the first peak 0.166 at "
                           "2.420 ms, +17.3 % of T/4 = 2.063 ms (make validate's period 9.04 ms, +9.6 %); with "
                           "surface_fade = 0.1 it was 0.153 at 2.140 ms (+3.7 %), but the fade kept the 3D sessile "
-                          "drop from settling (docs/3d.md, 'The faded fit points in 3D')", strict=False)
+                          "drop from settling (docs/3d.md, 'The faded fit points in 3D'); with the opt-in "
+                          "smoothing_filter = 'twicing' 0.154 at 2.200 ms (+6.6 %, period +2.9 %; docs/3d.md, "
+                          "'Twicing')", strict=False)
 def test_3d_csf_drop_reaches_its_first_deformation_maximum_at_a_quarter_lamb_period():
     """Short form of the droplet_oscillation_3d target (period within 5 %): the
     mode-2 deformation started by the potential flow peaks at T/4 (the scene's
