@@ -201,6 +201,24 @@ def young_laplace_profile_2d(theta_deg, area, sigma, rho, g, ds=None):
     return np.concatenate([-x[::-1], x]), np.concatenate([y[::-1], y])
 
 
+def young_laplace_apex_angle_2d(area, height, sigma, rho, g):
+    """Contact angle (deg) of the 2D Young-Laplace drop (:func:`young_laplace_profile_2d`,
+    gravity included) of cross-section ``area`` (m^2) whose apex stands ``height`` (m)
+    above the floor: the whole drop's shape in one number, which a drop whose
+    contact line has not moved cannot fake (the fits read the cap above the line).
+    At fixed area the apex height rises monotonically with the angle, so bisection
+    finds it (ds = sqrt(area)/400: heights within 0.5 % of the default step)."""
+    if not (area > 0 and height > 0):
+        raise ValueError(f"area and height must be positive, got {area}, {height}")
+    ds = math.sqrt(area) / 400.0
+    lo, hi = 1.0, 179.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        _, y = young_laplace_profile_2d(mid, area, sigma, rho, g, ds=ds)
+        lo, hi = (mid, hi) if y.max() < height else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
 def _distance_to_polyline(p, x, y):
     """Distance (m) of each point p (n, 2) to the polyline (x, y)."""
     a = np.column_stack([x[:-1], y[:-1]])
@@ -257,7 +275,7 @@ def young_laplace_angle(surface_points, wall_y, area, x_axis, sigma, rho, g, off
     return {"angle_deg": th, "rms_residual": math.sqrt(cost(th)), "n_points": int(len(p))}
 
 
-__all__ += ["young_laplace_profile_2d", "young_laplace_angle"]
+__all__ += ["young_laplace_profile_2d", "young_laplace_angle", "young_laplace_apex_angle_2d"]
 
 
 # ------------------------------------------------------------------------ 3D (issue 7)

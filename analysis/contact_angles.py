@@ -48,6 +48,8 @@ VARIABLES = {
     "n_surface": {"units": "1", "long_name": "surface particles fitted"},
     "t_frame": {"units": "s", "long_name": "time of the measured frame"},
     "n_left_out": {"units": "1", "long_name": "fluid particles off the drop's connected set, not fitted"},
+    "angle_apex": {"units": "degree",
+                   "long_name": "angle of the Young-Laplace drop of the body's area through its apex (top + l0/2)"},
 }
 
 
@@ -80,7 +82,7 @@ def measure_contact_angle(scene, path) -> dict:
     """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
     from mpsmpi.output import open_frames
 
-    from .contact_angle import contact_angle, drop_body, young_laplace_angle
+    from .contact_angle import contact_angle, drop_body, young_laplace_angle, young_laplace_apex_angle_2d
 
     if scene.dim != 2 or scene.wetting is None or not scene.walls:
         raise ValueError("needs a 2D scene with the wetting effect and a wall")
@@ -99,7 +101,9 @@ def measure_contact_angle(scene, path) -> dict:
     res = contact_angle(pos[surf], wall_y, exclude_below=1.5 * l0, lower_fraction=0.5)
     full = contact_angle(pos[surf], wall_y, exclude_below=1.5 * l0)
     theta0 = scene.wetting.contact_angle
-    return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0,
+    apex = young_laplace_apex_angle_2d(len(pos) * l0 ** 2, float(pos[:, 1].max()) - wall_y + 0.5 * l0,
+                                       scene.surface_tension.sigma, scene.material.density, g)
+    return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0, "angle_apex": apex,
             "angle_circle_lower": res["angle_deg"], "angle_all_points": full["angle_deg"],
             "radius": res["radius"], "base_half_width": res["base_half_width"],
             "rms_residual": yl["rms_residual"], "n_surface": int(surf.sum()), "n_left_out": len(pos_all) - len(pos),

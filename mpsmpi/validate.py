@@ -243,8 +243,12 @@ def wetting_spread(np_, quick=False, models=("csf", "potential")):
         m = measure_contact_angle(sc, out)
         info = dict(_run_info(out), angle_all_points_deg=m["angle_all_points"],
                     angle_circle_lower_deg=m["angle_circle_lower"])
+        # reported beside it: the whole drop's shape (the fit reads the cap above the line; docs/3d.md,
+        # "Sessile drops: the shape")
         return [record(case, "equilibrium contact angle (deg), Young-Laplace fit", sc.wetting.contact_angle,
-                       m["angle"], m["angle_error"], 5.0, info)]
+                       m["angle"], m["angle_error"], 5.0, info),
+                record(case, "apex-height angle (deg), Young-Laplace drop", sc.wetting.contact_angle,
+                       m["angle_apex"], m["angle_apex"] - sc.wetting.contact_angle, None, info)]
 
     records = []
     for model in models:

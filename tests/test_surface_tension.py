@@ -242,6 +242,29 @@ def test_young_laplace_fit_reads_a_particle_drop_within_2_deg(theta):
     assert res["rms_residual"] < 0.5 * l0
 
 
+@pytest.mark.parametrize("theta", [30, 60, 90, 120, 150])
+def test_apex_height_angle_reads_a_particle_drop_and_inverts_the_profile(theta):
+    """The apex measure of make validate's wetting records: the Young-Laplace drop
+    of the body's area through its apex (top centre + l0/2). On the exact profile
+    it returns theta within 0.5 deg (a coarser step than the profile's); on the
+    lattice drop of the test above within 3 deg (measured 30.8 / 61.8 / 92.8 /
+    117.8 / 149.0: where the top row sits under the apex)."""
+    from analysis.contact_angle import young_laplace_apex_angle_2d, young_laplace_profile_2d
+
+    l0, area = 5e-5, np.pi * 1e-3 ** 2 / 2
+    x, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
+    assert young_laplace_apex_angle_2d(area, y.max(), 0.0728, 1000.0, 9.81) == pytest.approx(theta, abs=0.5)
+    ax = (np.arange(-100, 101) + 0.75) * l0
+    X, Y = np.meshgrid(ax, (np.arange(80) + 0.5) * l0)
+    p = np.column_stack([X.ravel(), Y.ravel()])
+    p = p[_inside_polygon(p, x, y)]
+    got = young_laplace_apex_angle_2d(len(p) * l0 ** 2, p[:, 1].max() + 0.5 * l0, 0.0728, 1000.0, 9.81)
+    print(f"theta = {theta}: apex-height angle of the lattice drop {got:.2f} deg")
+    assert abs(got - theta) <= 3.0
+    with pytest.raises(ValueError, match="positive"):
+        young_laplace_apex_angle_2d(area, 0.0, 0.0728, 1000.0, 9.81)
+
+
 def test_lowest_in_band_hands_the_lowest_sources_values_down_a_chain():
     """A chain of band particles 1 apart (radius 1.5): after k passes the
     values of the lowest source reach k neighbours further; non-band particles
