@@ -109,55 +109,10 @@ def test_potential_coefficient_3d_is_0_0756_sigma_over_l0():
     assert C * S / 1e-8 == pytest.approx(2 * 0.0728)
 
 
-@pytest.mark.parametrize("fit_points,fade", [("all", None), ("all", 0.1), ("outer", None)])
-def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_points, fade):
-    """The SurfaceTension effect on a static 3D lattice sphere sets P = sigma kappa
-    on the surface: mean 2 sigma / R within 5 % (both fit-point choices, and the
-    faded points of surface_fade = 0.1, not the 3D default; with "outer" the particles under the
-    outer layer carry its curvature too)."""
-    from mpi4py import MPI
-
-    from mpsmpi.scene import parse_scene
-    from mpsmpi.stepper import Simulation, StepState
-    from mpsmpi.parallel.halo import HaloPlan
-
-    R, l0, sigma = 1e-3, 1e-4, 0.0728
-    st_table = {"model": "csf", "sigma": sigma, "fit_points": fit_points}
-    if fade is not None:
-        st_table["surface_fade"] = fade
-    sc = parse_scene({"name": "s", "dim": 3, "l0": l0,
-                      "domain": {"lo": [-2e-3] * 3, "hi": [2e-3] * 3}, "time": {"t_end": 1e-3, "dt_max": 1e-5},
-                      "surface_tension": st_table,
-                      "fluid": [{"shape": "sphere", "center": [0.0, 0.0, 0.0], "radius": R}]})
-    sim = Simulation(sc, MPI.COMM_SELF)
-    try:
-        (eff,) = sim.effects
-        plan = HaloPlan(sim.comm, sim.edges, sim.parts.pos[:, 0], sim.r_list)
-        st = StepState(sim.parts, plan.gather(sim.parts), plan, 1e-5, sim.ctx)
-        # both lists, as the stepper builds them (the faded fit points read the PND from the short one)
-        st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = build_neighbour_list(st.pos, st.gid, st.n_own, sim.r_list,
-                                                                       sim.ctx.re_pnd + sim.ctx.skin)
-        pnd = np.zeros(st.n_own)
-        number_density(st.pos, st.kind, st.ptr, st.idx, sim.ctx.re_pnd, np.array([True] * 3), pnd)
-        st.pnd = pnd
-        surface = sim._surface_flags(st, pnd)
-        p_surf = np.zeros(st.n_own)
-        eff.surface_pressure(st, surface, p_surf)
-    finally:
-        sim.ppe.destroy()
-    jump = p_surf[surface].mean()
-    print(f"\n3D effect ({fit_points}, fade {sc.surface_tension.surface_fade}): mean surface pressure "
-          f"{jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa, "
-          f"min {p_surf[surface].min():.1f}")
-    assert abs(jump - 2 * sigma / R) / (2 * sigma / R) < 0.05
-    assert p_surf[surface].min() > 0.5 * 2 * sigma / R    # every flagged particle carries a Laplace jump
-    assert np.all(p_surf[~surface] == 0)
-    assert math.isfinite(st.diag_sum["surface_energy"]) and st.diag_sum["surface_energy"] > 0
-
-
 def _effect_surface_pressure(fluid, st_table, l0=1e-4):
-    """(positions, surface flags, P = sigma kappa) of the SurfaceTension effect on the
-    static lattice of one ``fluid`` table (3D, one rank, as the stepper calls it)."""
+    """(scene, step state, surface flags, P = sigma kappa) of the SurfaceTension effect
+    on the static lattice of one ``fluid`` table (3D, one rank, as the stepper calls it;
+    both neighbour lists, since the faded fit points read the PND from the short one)."""
     from mpi4py import MPI
 
     from mpsmpi.scene import parse_scene
@@ -182,7 +137,29 @@ def _effect_surface_pressure(fluid, st_table, l0=1e-4):
         eff.surface_pressure(st, surface, p_surf)
     finally:
         sim.ppe.destroy()
-    return st.pos[: st.n_own].copy(), surface, p_surf
+    return sc, st, surface, p_surf
+
+
+@pytest.mark.parametrize("fit_points,fade", [("all", None), ("all", 0.1), ("outer", None)])
+def test_3d_surface_tension_effect_builds_and_sets_the_laplace_pressure(fit_points, fade):
+    """The SurfaceTension effect on a static 3D lattice sphere sets P = sigma kappa
+    on the surface: mean 2 sigma / R within 5 % (both fit-point choices, and the
+    faded points of surface_fade = 0.1, not the 3D default; with "outer" the particles under the
+    outer layer carry its curvature too)."""
+    R, l0, sigma = 1e-3, 1e-4, 0.0728
+    st_table = {"model": "csf", "sigma": sigma, "fit_points": fit_points}
+    if fade is not None:
+        st_table["surface_fade"] = fade
+    sc, st, surface, p_surf = _effect_surface_pressure({"shape": "sphere", "center": [0.0, 0.0, 0.0], "radius": R},
+                                                       st_table, l0)
+    jump = p_surf[surface].mean()
+    print(f"\n3D effect ({fit_points}, fade {sc.surface_tension.surface_fade}): mean surface pressure "
+          f"{jump:.1f} Pa vs 2 sigma/R = {2 * sigma / R:.1f} Pa, "
+          f"min {p_surf[surface].min():.1f}")
+    assert abs(jump - 2 * sigma / R) / (2 * sigma / R) < 0.05
+    assert p_surf[surface].min() > 0.5 * 2 * sigma / R    # every flagged particle carries a Laplace jump
+    assert np.all(p_surf[~surface] == 0)
+    assert math.isfinite(st.diag_sum["surface_energy"]) and st.diag_sum["surface_energy"] > 0
 
 
 def test_twicing_keeps_the_spheroid_curvature_difference_the_average_smooths_away():
@@ -204,9 +181,9 @@ def test_twicing_keeps_the_spheroid_curvature_difference_the_average_smooths_awa
 
     res = {}
     for filt, smoothing in (("average", 0), ("average", 4), ("twicing", 4)):
-        x, surf, p = _effect_surface_pressure(fluid, {"model": "csf", "sigma": sigma, "smoothing": smoothing,
-                                                      "smoothing_filter": filt})
-        xs, ps = x[surf], p[surf]
+        _, st, surf, p = _effect_surface_pressure(fluid, {"model": "csf", "sigma": sigma, "smoothing": smoothing,
+                                                          "smoothing_filter": filt})
+        xs, ps = st.pos[: st.n_own][surf], p[surf]
         pole = np.abs(xs[:, 0]) > 0.85 * a
         equator = np.abs(xs[:, 0]) < 0.15 * a
         diff = ps[pole].mean() - ps[equator].mean()
