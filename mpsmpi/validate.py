@@ -298,6 +298,9 @@ def main(argv=None):
     tmp.write_text(json.dumps(records, indent=1))
     tmp.replace(summary)
     print(format_table(records))
+    for r in records:
+        if r.get("note"):
+            print(f"note: {r['case']}: {r['note']}")
     failed = [r for r in records if r["passed"] is False]
     print(f"\n{len(records)} records, {sum(r['passed'] is True for r in records)} within target, "
           f"{len(failed)} outside target -> {summary}")

@@ -210,6 +210,15 @@ def cap_angles(sc, out):
     return apex, cap_angle_from_wetted_radius(V, wetted_radius_3d(x, z_wall, sc.l0))
 
 
+def shape_note(fit_deg, apex_deg, wetted_deg, tolerance=5.0):
+    """A warning for a sessile record whose fitted angle (the cap above the line) and
+    apex-height angle (the whole drop) differ by more than ``tolerance`` deg, else ""."""
+    if abs(apex_deg - fit_deg) <= tolerance:
+        return ""
+    return (f"the whole drop reads {apex_deg:.1f} deg by its apex ({wetted_deg:.1f} by its wetted radius) "
+            f"against the fit's {fit_deg:.1f}: the fitted cap is not the drop's shape")
+
+
 def sessile_drop_3d(np_, quick=False):
     """Equilibrium contact angle of a 3D sessile drop vs theta_0 = 60, 120 deg, per model."""
     V = _helpers()
@@ -224,8 +233,12 @@ def sessile_drop_3d(np_, quick=False):
         # the shape"); the equal-volume caps through the apex and on the wetted radius read the
         # whole drop (reported: lattice caps read 59.8-60.1 / 120.2-120.7 and 57-59 / 113-116 deg
         # for 60 / 120 by them, tests/test_3d_runs.py)
-        return [V.record(case, "equilibrium contact angle (deg), sphere fit", theta, res["angle_deg"],
-                         res["angle_deg"] - theta, 5.0, info),
+        fit = V.record(case, "equilibrium contact angle (deg), sphere fit", theta, res["angle_deg"],
+                       res["angle_deg"] - theta, 5.0, info)
+        note = shape_note(res["angle_deg"], apex, wet)
+        if note:
+            fit["note"] = note
+        return [fit,
                 V.record(case, "apex-height cap angle (deg), equal-volume spherical cap",
                          theta, apex, apex - theta, None, info),
                 V.record(case, "wetted-radius cap angle (deg), equal-volume spherical cap",

@@ -182,6 +182,13 @@ def test_apex_height_of_a_lattice_cap_gives_its_angle():
         cap_angle_from_height(1.0, -1.0)
 
 
+def test_a_sessile_record_whose_fit_and_shape_disagree_gets_a_note():
+    from mpsmpi.validate3d import shape_note
+
+    assert shape_note(117.1, 105.6, 76.7).startswith("the whole drop reads 105.6 deg")
+    assert shape_note(57.7, 61.5, 53.9) == ""
+
+
 def test_contact_angle_3d_rejects_bad_input():
     with pytest.raises(ValueError, match="shape"):
         contact_angle_3d(np.zeros((10, 2)), 0.0)
