@@ -182,28 +182,23 @@ def droplet_oscillation_3d(np_, quick=False):
     return records
 
 
-def sessile_angle(sc, out):
-    """Contact angle (deg) of the last frame of a 3D sessile-drop run (sphere fit)."""
+def sessile_angle(sc, x, wall):
+    """Contact angle (deg) of a 3D sessile drop's fluid positions ``x`` (sphere fit),
+    ``wall`` the run's wall frames (``open_frames(out, group="wall")``)."""
     from analysis.contact_angle import contact_angle_3d
-    from .output import open_frames
 
-    fr = open_frames(out)
-    wall = open_frames(out, group="wall")
-    x = fr.position.values[-1]
     surf = _surface_flags(x, wall.position.values, wall.kind.values, sc.l0, 3)
     z_wall = sc.walls[0].lo[2]
     # particle centres lie l0/2 inside the liquid's surface (analysis.contact_angle.contact_angle_3d)
     return contact_angle_3d(x[surf], z_wall, exclude_below=1.5 * sc.l0, offset=0.5 * sc.l0)
 
 
-def cap_angles(sc, out):
-    """(apex, wetted) contact angles (deg) of the spherical caps with the last frame's
-    fluid volume (particle count x l0^3) and its apex height (top centre + l0/2) or
-    wetted radius (``analysis.contact_angle.wetted_radius_3d``)."""
+def cap_angles(sc, x):
+    """(apex, wetted) contact angles (deg) of the spherical caps with the fluid
+    positions' volume (particle count x l0^3) and their apex height (top centre +
+    l0/2) or wetted radius (``analysis.contact_angle.wetted_radius_3d``)."""
     from analysis.contact_angle import cap_angle_from_height, cap_angle_from_wetted_radius, wetted_radius_3d
-    from .output import open_frames
 
-    x = open_frames(out).position.values[-1]
     z_wall = sc.walls[0].lo[2]
     V = len(x) * sc.l0 ** 3
     apex = cap_angle_from_height(V, float(x[:, 2].max()) - z_wall + 0.5 * sc.l0)
@@ -224,10 +219,13 @@ def sessile_drop_3d(np_, quick=False):
     V = _helpers()
 
     def measure(case, sc, out):
+        from .output import open_frames
+
         theta = sc.wetting.contact_angle
-        res = sessile_angle(sc, out)
+        x = open_frames(out, frames=slice(-1, None)).position.values[0]     # the last frame
+        res = sessile_angle(sc, x, open_frames(out, group="wall", frames=slice(-1, None)))
         info = V._run_info(out)
-        apex, wet = cap_angles(sc, out)
+        apex, wet = cap_angles(sc, x)
         # the sphere fit reads the cap above 1.5 l0 only: a drop whose contact line has not
         # moved can show the target angle there (the 120 deg CSF drop, docs/3d.md, "Sessile drops:
         # the shape"); the equal-volume caps through the apex and on the wetted radius read the

@@ -128,6 +128,16 @@ def test_contact_angle_3d_of_a_spherical_cap(theta):
     assert (xc, yc) == pytest.approx((0.1e-3, -0.2e-3), abs=5e-6)
 
 
+def _lattice_cap(R, theta):
+    """Lattice (l0 = 1) spherical cap of radius R meeting the floor z = 0 at theta
+    (deg), first layer centres at l0/2 as the scenes build them."""
+    from mpsmpi import lattice_sums as ls
+
+    p = ls.lattice_offsets(3, 30).astype(float) + 0.5
+    zc = -R * math.cos(math.radians(theta))
+    return p[(np.linalg.norm(p - [0.5, 0.5, zc], axis=1) <= R) & (p[:, 2] > 0)]
+
+
 @pytest.mark.parametrize("theta", [20.0, 60.0, 90.0, 120.0, 160.0])
 def test_cap_angle_from_wetted_radius_inverts_the_cap_volume(theta):
     a = 0.7e-3
@@ -146,13 +156,9 @@ def test_wetted_radius_of_a_lattice_cap_gives_its_angle():
     overhangs the line): a diagnostic within 8 deg, reported beside the sphere
     fit, not a target. A drop whose line has not moved (a hemisphere's foot,
     10.4 l0, under a 120 deg cap's volume) reads below 90."""
-    from mpsmpi import lattice_sums as ls
-
     l0, R = 1.0, 12.0
-    p = ls.lattice_offsets(3, 30).astype(float) + 0.5
     for theta in (60.0, 90.0, 120.0):
-        zc = -R * math.cos(math.radians(theta))
-        cap = p[(np.linalg.norm(p - [0.5, 0.5, zc], axis=1) <= R) & (p[:, 2] > 0)]
+        cap = _lattice_cap(R, theta)
         got = cap_angle_from_wetted_radius(len(cap) * l0 ** 3, wetted_radius_3d(cap, 0.0, l0))
         print(f"\nlattice cap {theta} deg, R/l0 = {R}: {len(cap)} particles, wetted-radius angle {got:.1f} deg")
         assert abs(got - theta) < 8.0
@@ -165,13 +171,9 @@ def test_apex_height_of_a_lattice_cap_gives_its_angle():
     """The equal-volume cap through the apex (top centre + l0/2) on the lattice caps
     of R/l0 = 10 and 12: 60.1 / 90.4 / 120.7 and 59.8 / 90.1 / 120.2 deg for 60 / 90 /
     120 (30 and 150 deg: 20-42 / 147-155, too thin or too round for the lattice)."""
-    from mpsmpi import lattice_sums as ls
-
-    p = ls.lattice_offsets(3, 30).astype(float) + 0.5
     for R in (10.0, 12.0):
         for theta in (60.0, 90.0, 120.0):
-            zc = -R * math.cos(math.radians(theta))
-            cap = p[(np.linalg.norm(p - [0.5, 0.5, zc], axis=1) <= R) & (p[:, 2] > 0)]
+            cap = _lattice_cap(R, theta)
             got = cap_angle_from_height(float(len(cap)), float(cap[:, 2].max()) + 0.5)
             print(f"\nlattice cap {theta} deg, R/l0 = {R}: apex angle {got:.1f} deg")
             assert abs(got - theta) < 1.0

@@ -214,6 +214,18 @@ def _inside_polygon(p, x, y):
     return cross.sum(1) % 2 == 1
 
 
+def _lattice_drop(theta, l0, area):
+    """Lattice positions (spacing l0, offset l0/4 in x, first row at l0/2) filling the
+    exact Bond-0.13 Young-Laplace drop of ``area`` at ``theta`` deg on the floor y = 0."""
+    from analysis.contact_angle import young_laplace_profile_2d
+
+    x, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
+    ax = (np.arange(-100, 101) + 0.75) * l0
+    X, Y = np.meshgrid(ax, (np.arange(80) + 0.5) * l0)
+    p = np.column_stack([X.ravel(), Y.ravel()])
+    return p[_inside_polygon(p, x, y)]
+
+
 @pytest.mark.parametrize("theta", [30, 60, 90, 120, 150])
 def test_young_laplace_fit_reads_a_particle_drop_within_2_deg(theta):
     """The measurement of make validate on particles: a lattice (l0 = 50 um,
@@ -222,15 +234,11 @@ def test_young_laplace_fit_reads_a_particle_drop_within_2_deg(theta):
     89.8 / 119.3 / 150.8 deg. The lower-half circle fit it replaced reads the
     same lattice caps 27.1 deg at 30 and 152-158 at 150 (the flagged particles
     sit ~0.6 l0 under the surface)."""
-    from analysis.contact_angle import young_laplace_angle, young_laplace_profile_2d
+    from analysis.contact_angle import young_laplace_angle
     from analysis.contact_angles import surface_flags
 
     l0, area = 5e-5, np.pi * 1e-3 ** 2 / 2
-    x, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
-    ax = (np.arange(-100, 101) + 0.75) * l0
-    X, Y = np.meshgrid(ax, (np.arange(80) + 0.5) * l0)
-    p = np.column_stack([X.ravel(), Y.ravel()])
-    p = p[_inside_polygon(p, x, y)]
+    p = _lattice_drop(theta, l0, area)
     wx = (np.arange(-120, 120) + 0.5) * l0
     wall = np.concatenate([np.column_stack([wx, np.full_like(wx, -(k + 0.5) * l0)]) for k in range(4)])
     kind = np.repeat([1, 2], 2 * len(wx))
@@ -252,12 +260,9 @@ def test_apex_height_angle_reads_a_particle_drop_and_inverts_the_profile(theta):
     from analysis.contact_angle import young_laplace_apex_angle_2d, young_laplace_profile_2d
 
     l0, area = 5e-5, np.pi * 1e-3 ** 2 / 2
-    x, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
+    _, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
     assert young_laplace_apex_angle_2d(area, y.max(), 0.0728, 1000.0, 9.81) == pytest.approx(theta, abs=0.5)
-    ax = (np.arange(-100, 101) + 0.75) * l0
-    X, Y = np.meshgrid(ax, (np.arange(80) + 0.5) * l0)
-    p = np.column_stack([X.ravel(), Y.ravel()])
-    p = p[_inside_polygon(p, x, y)]
+    p = _lattice_drop(theta, l0, area)
     got = young_laplace_apex_angle_2d(len(p) * l0 ** 2, p[:, 1].max() + 0.5 * l0, 0.0728, 1000.0, 9.81)
     print(f"theta = {theta}: apex-height angle of the lattice drop {got:.2f} deg")
     assert abs(got - theta) <= 3.0
