@@ -58,6 +58,14 @@ class Viscosity:
 # 141 deg at 10 ms, 85 at 20; binary 115-119 from 4 ms on; docs/3d.md, "The faded fit points in 3D")
 SURFACE_FADE_DEFAULT = 0.1
 
+# the CSF smoothing filter unless given: "twicing" in 3D scenes without [wetting], "average" otherwise.
+# At R/l0 = 10 the 4 averaging passes weaken the 3D drop's mode-2 curvature (period +9.6 %, damping 95
+# against 50 1/s; twicing +2.9 %, 47 1/s; Laplace sphere -2.2 / +2.1 %); the 3D contact-line band was
+# built on the averaged curvature (120 deg sessile drop 117 -> 77 deg under twicing) and in 2D at R/l0 =
+# 20 the average is the better (+0.8 % against +4.0 %): docs/3d.md, "Twicing"
+def default_smoothing_filter(dim: int, wetting: bool) -> str:
+    return "twicing" if dim == 3 and not wetting else "average"
+
 
 @dataclass(frozen=True)
 class SurfaceTension:
@@ -66,7 +74,8 @@ class SurfaceTension:
     re_st: float = 3.1            # step-weight radius / l0 (CSF)
     smoothing: int = 4            # passes of curvature smoothing over surface neighbours (CSF)
     smoothing_filter: str = "average"  # CSF: "average" (the passes) | "twicing" (2 S - S^2: the passes, plus
-                                       # the passes of the residual; keeps smooth modes, docs/3d.md "Twicing")
+                                       # the passes of the residual; keeps smooth modes, docs/3d.md "Twicing");
+                                       # the parser sets default_smoothing_filter(dim, wetting) unless given
     curvature: str = "fit"        # CSF curvature: "fit" (surface-particle fit) | "count" (n_st, SPEC)
     fit_radius: float = 4.0       # / l0, radius of the surface fit
     fit_points: str = "all"       # CSF fit points: "all" flagged surface particles | "outer" (outermost layer)
@@ -341,7 +350,7 @@ def _viscosity(t):
     return v
 
 
-def _surface_tension(t, dim):
+def _surface_tension(t, dim, wetting):
     if t is None:
         return None
     s = SurfaceTension(
@@ -349,7 +358,8 @@ def _surface_tension(t, dim):
         sigma=t.number("sigma", positive=True),
         re_st=t.number("re_st", 3.1, lo=1.5, hi=6.0),
         smoothing=t.number("smoothing", 4, nonneg=True, integer=True),
-        smoothing_filter=t.string("smoothing_filter", "average", choices=("average", "twicing")),
+        smoothing_filter=t.string("smoothing_filter", default_smoothing_filter(dim, wetting),
+                                  choices=("average", "twicing")),
         curvature=t.string("curvature", "fit", choices=("fit", "count")),
         fit_radius=t.number("fit_radius", 4.0, lo=2.0, hi=6.0),
         fit_points=t.string("fit_points", "all", choices=("all", "outer")),
@@ -593,8 +603,8 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
     material = _material(root.sub("material"))
     gravity = _gravity(root.sub("gravity"), dim)
     viscosity = _viscosity(root.sub("viscosity"))
-    surface_tension = _surface_tension(root.sub("surface_tension"), dim)
     wetting = _wetting(root.sub("wetting"))
+    surface_tension = _surface_tension(root.sub("surface_tension"), dim, wetting is not None)
     collision = _collision(root.sub("collision"))
     shifting = _shifting(root.sub("shifting"))
     velocity_filter = _velocity_filter(root.sub("velocity_filter"))

@@ -173,11 +173,11 @@ def droplet_oscillation_3d(np_, quick=False):
         records += V.case_records(f"droplet_oscillation_3d[model={model}]", "mode-2 period (s)",
                                   "jobs/3d/droplet_oscillation.toml", V.OUT / f"droplet_oscillation_3d_{model}.h5",
                                   np_, free_drop_overrides(model), measure)
-    # the opt-in smoothing that keeps the mode-2 curvature (not the default: the 3D sessile
-    # drop spreads under it; docs/3d.md, "Twicing")
-    records += V.case_records("droplet_oscillation_3d[model=csf,smoothing_filter=twicing]", "mode-2 period (s)",
-                              "jobs/3d/droplet_oscillation.toml", V.OUT / "droplet_oscillation_3d_csf_twicing.h5",
-                              np_, {**free_drop_overrides("csf"), "surface_tension.smoothing_filter": "twicing"},
+    # the free drop's default smoothing is twicing (scene.default_smoothing_filter); the plain
+    # average, the default of the wetting scenes, is recorded beside it (docs/3d.md, "Twicing")
+    records += V.case_records("droplet_oscillation_3d[model=csf,smoothing_filter=average]", "mode-2 period (s)",
+                              "jobs/3d/droplet_oscillation.toml", V.OUT / "droplet_oscillation_3d_csf_average.h5",
+                              np_, {**free_drop_overrides("csf"), "surface_tension.smoothing_filter": "average"},
                               measure)
     return records
 

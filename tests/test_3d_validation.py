@@ -49,7 +49,8 @@ def test_3d_oscillation_reference_is_lamb_3d_with_the_viscous_correction():
 
 def test_3d_laplace_jump_of_a_csf_sphere_within_5_percent(tmp_path):
     """R/l0 = 10 sphere at rest, 1 ms (50 steps): the pressure inside r < R/2 vs
-    2 sigma / R (measured over 3 ms in the validate case: 142.4 Pa, -2.2 %)."""
+    2 sigma / R (the validate case over 1-3 ms, 2 ranks: 148.6 Pa, +2.1 % with the 3D
+    default twicing, 142.4 Pa with the plain average; this 1 ms reads 142.1 Pa)."""
     from mpsmpi.validate3d import laplace_jump
 
     sc = load_scene("jobs/3d/laplace_sphere.toml", {"time.t_end": 1.0e-3, "output.every": 2.5e-4})
@@ -79,12 +80,12 @@ def test_3d_dam_break_front_within_10_percent_of_martin_moyce(tmp_path):
     assert max(abs(r["rel_error"]) for r in recs) <= 0.10
 
 
-@pytest.mark.xfail(reason="measured with the 3D default binary fit points (session 10): the first peak 0.166 at "
-                          "2.420 ms, +17.3 % of T/4 = 2.063 ms (make validate's period 9.04 ms, +9.6 %); with "
+@pytest.mark.xfail(reason="measured with the 3D defaults (binary fit points, twicing since session 12): the first "
+                          "peak 0.154 at 2.200 ms, +6.6 % of T/4 = 2.063 ms (make validate's period 8.49 ms, +2.9 %: "
+                          "the quarter period reads the start-up too); with the plain average 0.166 at 2.420 ms "
+                          "(+17.3 %, period 9.04 ms, +9.6 %); with "
                           "surface_fade = 0.1 it was 0.153 at 2.140 ms (+3.7 %), but the fade kept the 3D sessile "
-                          "drop from settling (docs/3d.md, 'The faded fit points in 3D'); with the opt-in "
-                          "smoothing_filter = 'twicing' 0.154 at 2.200 ms (+6.6 %, period +2.9 %; docs/3d.md, "
-                          "'Twicing')", strict=False)
+                          "drop from settling (docs/3d.md, 'The faded fit points in 3D'; 'Twicing')", strict=False)
 def test_3d_csf_drop_reaches_its_first_deformation_maximum_at_a_quarter_lamb_period():
     """Short form of the droplet_oscillation_3d target (period within 5 %): the
     mode-2 deformation started by the potential flow peaks at T/4 (the scene's

@@ -157,6 +157,23 @@ def test_the_fade_is_a_2d_default_only():
                       {"surface_tension.surface_fade": 0.0}).surface_tension.surface_fade == 0.0
 
 
+def test_twicing_is_the_3d_default_without_wetting_only():
+    """The CSF smoothing filter unless told: twicing for 3D scenes without
+    [wetting] (the R/l0 = 10 free drop's period +2.9 % against +9.6 % under
+    the plain average), the average in 2D and wherever a contact line is
+    modelled (the 3D 120 deg sessile drop spreads to 77 deg under twicing;
+    docs/3d.md, "Twicing"); a scene's own value wins."""
+    assert load_scene("jobs/3d/droplet_oscillation.toml").surface_tension.smoothing_filter == "twicing"
+    assert load_scene("jobs/3d/laplace_sphere.toml").surface_tension.smoothing_filter == "twicing"
+    assert load_scene("jobs/3d/sessile_drop.toml").surface_tension.smoothing_filter == "average"
+    assert load_scene("jobs/droplet_oscillation.toml").surface_tension.smoothing_filter == "average"
+    assert load_scene("jobs/wetting_spread.toml").surface_tension.smoothing_filter == "average"
+    assert load_scene("jobs/3d/droplet_oscillation.toml",
+                      {"surface_tension.smoothing_filter": "average"}).surface_tension.smoothing_filter == "average"
+    assert load_scene("jobs/3d/sessile_drop.toml",
+                      {"surface_tension.smoothing_filter": "twicing"}).surface_tension.smoothing_filter == "twicing"
+
+
 @pytest.mark.mpi(min_size=2)
 def test_faded_csf_drop_agrees_between_1_and_2_ranks():
     # the point weights and the weighted smoothing need their halo values
