@@ -253,18 +253,50 @@ def run_case(case, ranks, steps, floor_reps, timeout=1800, extra=None, out_dir=O
     return json.loads(out.read_text())
 
 
+def median_records(cases):
+    """One case record per (case, ranks): with ``--repeat`` the run of median
+    step time (the lower middle of an even count), carrying every run's step
+    time in ``step_ms_repeats``; a single run as it is."""
+    groups = {}
+    for r in cases:
+        groups.setdefault((r["case"], r["ranks"]), []).append(r)
+    out = []
+    for runs in groups.values():
+        if len(runs) == 1:
+            out.append(runs[0])
+            continue
+        ranked = sorted(runs, key=lambda r: r["step_ms"])
+        out.append(dict(ranked[(len(ranked) - 1) // 2], step_ms_repeats=[r["step_ms"] for r in runs]))
+    return out
+
+
+def _paired_speedups(cases, case, ranks):
+    """Speedups 1 -> ``ranks`` of each repeat (the runs of one repeat were taken back to back)."""
+    runs = {}
+    for r in cases:
+        if r["case"] == case and r["ranks"] in (1, ranks):
+            runs.setdefault(r.get("repeat", 0), {})[r["ranks"]] = r
+    pairs = [p for _, p in sorted(runs.items()) if 1 in p and ranks in p]
+    return ([p[1]["step_ms"] / p[ranks]["step_ms"] for p in pairs],
+            [p[1]["ppe_floor_ms"] / p[ranks]["ppe_floor_ms"] for p in pairs])
+
+
 def summarise(cases, np_):
-    """Scaling, growth, overhead and target records from the case records."""
+    """Scaling, growth, overhead and target records from the case records
+    (with ``--repeat``: the median runs, and the median of the paired speedups)."""
+    all_runs, cases = cases, median_records(cases)
     by = {(r["case"], r["ranks"]): r for r in cases}
     out = []
     for (case, ranks), r in sorted(by.items()):
         one = by.get((case, 1))
         if ranks > 1 and one:
-            sp = one["step_ms"] / r["step_ms"]
-            fsp = one["ppe_floor_ms"] / r["ppe_floor_ms"]
-            out.append({"record": "scaling", "case": case, "particles": r["particles"], "ranks": [1, ranks],
-                        "speedup": sp, "efficiency": sp / ranks, "floor_speedup": fsp,
-                        "floor_efficiency": fsp / ranks})
+            sps, fsps = _paired_speedups(all_runs, case, ranks)
+            sp, fsp = float(np.median(sps)), float(np.median(fsps))
+            rec = {"record": "scaling", "case": case, "particles": r["particles"], "ranks": [1, ranks],
+                   "speedup": sp, "efficiency": sp / ranks, "floor_speedup": fsp, "floor_efficiency": fsp / ranks}
+            if len(sps) > 1:
+                rec["efficiency_repeats"] = [x / ranks for x in sps]
+            out.append(rec)
     dams = sorted({r["case"] for r in cases if r["case"] in CASES and CASES[r["case"]][3] in GROWTH_GROUPS},
                   key=lambda c: by.get((c, 1), by.get((c, np_)))["particles"])
     if len(dams) >= 2:
@@ -310,7 +342,7 @@ def format_table(records):
     head = (f"{'case':22s} {'N':>8s} {'np':>3s} {'us/(p*st)':>9s} {'floor':>6s} {'ratio':>5s} {'its':>4s} "
             f"{'B/p':>6s}  " + " ".join(f"{s[:9]:>9s}" for s in stages))
     lines = [head, "-" * len(head)]
-    for r in cases:
+    for r in median_records(cases):
         lines.append(f"{r['case']:22s} {r['particles']:8d} {r['ranks']:3d} {r['us_per_particle_step']:9.2f} "
                      f"{r['ppe_floor_us_per_particle']:6.2f} {r['ratio_to_floor']:5.2f} "
                      f"{r['ppe_iterations_mean']:4.1f} {r['bytes_per_particle']:6.0f}  " +
@@ -319,8 +351,10 @@ def format_table(records):
                  "B/p: bytes per particle; stage columns: mean ms per step, slowest rank)")
     for r in records:
         if r["record"] == "scaling":
+            reps = r.get("efficiency_repeats")
+            each = f"; the {len(reps)} repeats " + " / ".join(f"{100 * e:.0f}" for e in reps) + " %" if reps else ""
             lines.append(f"scaling {r['case']}: speedup {r['speedup']:.2f} on {r['ranks'][1]} ranks, efficiency "
-                         f"{100 * r['efficiency']:.0f} % (PPE floor {100 * r['floor_efficiency']:.0f} %)")
+                         f"{100 * r['efficiency']:.0f} % (PPE floor {100 * r['floor_efficiency']:.0f} %){each}")
         elif r["record"] == "growth":
             lines.append(f"growth np {r['ranks']}: {r['from']} -> {r['to']}: x{r['ratio']:.2f} per particle-step")
         elif r["record"] == "overhead":
@@ -351,12 +385,18 @@ def main(argv=None):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key in every case (TOML value), e.g. "
                         "--set pressure.preconditioner_reuse_steps=10")
+    p.add_argument("--repeat", type=int, default=1,
+                   help="runs of each case, the 1- and NP-rank runs interleaved (1, NP, 1, NP, ...); the table "
+                        "and the targets read each case's median run and the median of the paired speedups "
+                        "(default 1)")
     p.add_argument("--worker", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.worker:
         return worker(json.loads(args.worker))
     if args.np < 1:
         p.error("--np must be >= 1")
+    if args.repeat < 1:
+        p.error("--repeat must be >= 1")
     from .cli import parse_overrides
 
     try:
@@ -384,12 +424,15 @@ def main(argv=None):
         group = CASES[case][3]
         steps = {"big": args.big_steps, "surface": args.surface_steps, "3d": args.steps_3d}.get(group, args.steps)
         # surface-tension overheads are measured on NP ranks only (the 1e5 cases of interest)
-        for ranks in ([args.np] if group == "surface" else sorted({1, args.np})):
-            print(f"bench: {case} on {ranks} rank(s), {steps} steps ...", flush=True)
-            t0 = time.time()
-            records.append(run_case(case, ranks, steps, 1 if group == "big" else args.floor_reps, extra=extra,
-                                    out_dir=out_dir))
-            print(f"bench:   {time.time() - t0:.0f} s", flush=True)
+        for rep in range(args.repeat):
+            for ranks in ([args.np] if group == "surface" else sorted({1, args.np})):
+                again = f" (repeat {rep + 1} of {args.repeat})" if args.repeat > 1 else ""
+                print(f"bench: {case} on {ranks} rank(s), {steps} steps{again} ...", flush=True)
+                t0 = time.time()
+                rec = run_case(case, ranks, steps, 1 if group == "big" else args.floor_reps, extra=extra,
+                               out_dir=out_dir)
+                records.append(dict(rec, repeat=rep))
+                print(f"bench:   {time.time() - t0:.0f} s", flush=True)
     records += summarise(records, args.np)
     records.append({"record": "meta", "command": "python -m mpsmpi.bench " + " ".join(argv or sys.argv[1:]),
                     "date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": time.time() - t_start,

@@ -82,6 +82,25 @@ def test_summary_scaling_growth_overhead_and_targets():
     assert "efficiency" in bench.format_table(recs + bench.summarise(recs, 2))
 
 
+def test_repeats_read_the_median_run_and_the_median_paired_efficiency():
+    # three interleaved pairs; the second is disturbed on 2 ranks (a noisy minute)
+    runs = [(500.0, 270.0), (520.0, 400.0), (480.0, 262.0)]
+    recs = []
+    for rep, (one, two) in enumerate(runs):
+        recs += [dict(_case("dam_break_1e5", 100_000, 1, one, 250.0), repeat=rep),
+                 dict(_case("dam_break_1e5", 100_000, 2, two, 150.0), repeat=rep)]
+    out = bench.summarise(recs, 2)
+    sc = next(r for r in out if r["record"] == "scaling")
+    effs = [a / b / 2 for a, b in runs]
+    assert sc["efficiency_repeats"] == pytest.approx(effs)
+    assert sc["efficiency"] == pytest.approx(sorted(effs)[1])        # the median pair, not the median runs' ratio
+    med = {r["ranks"]: r for r in bench.median_records(recs)}
+    assert med[1]["step_ms"] == 500.0 and med[2]["step_ms"] == 270.0
+    assert med[2]["step_ms_repeats"] == [270.0, 400.0, 262.0]
+    assert bench.format_table(recs + out).count("dam_break_1e5  ") == 2   # one table row per (case, ranks)
+    assert "the 3 repeats 93 / 65 / 92 %" in bench.format_table(recs + out)
+
+
 def test_bad_override_is_a_scene_error_before_any_run(tmp_path, capsys):
     out = tmp_path / "bench"
     rc = bench.main(["--cases", "dam_break_1e4", "--out", str(out),
