@@ -58,12 +58,17 @@ class Viscosity:
 # 141 deg at 10 ms, 85 at 20; binary 115-119 from 4 ms on; docs/3d.md, "The faded fit points in 3D")
 SURFACE_FADE_DEFAULT = 0.1
 
-# the CSF smoothing filter unless given: "twicing" in 3D scenes without [wetting], "average" otherwise.
-# At R/l0 = 10 the 4 averaging passes weaken the 3D drop's mode-2 curvature (period +9.6 %, damping 95
-# against 50 1/s; twicing +2.9 %, 47 1/s; Laplace sphere -2.2 / +2.1 %); the 3D contact-line band was
-# built on the averaged curvature (120 deg sessile drop 117 -> 77 deg under twicing) and in 2D at R/l0 =
-# 20 the average is the better (+0.8 % against +4.0 %): docs/3d.md, "Twicing"
 def default_smoothing_filter(dim: int, wetting: bool) -> str:
+    """The CSF smoothing filter of a scene that does not name one: "twicing"
+    in 3D scenes without [wetting], "average" otherwise.
+
+    At R/l0 = 10 the 4 averaging passes weaken the 3D drop's mode-2
+    curvature (period +9.6 %, damping 95 against 50 1/s; twicing +2.9 %, 47
+    1/s; Laplace sphere -2.2 / +2.1 %); the 3D contact-line band was built on
+    the averaged curvature (the 120 deg sessile drop 117 -> 77 deg under
+    twicing), and in 2D at R/l0 = 20 the average is the better filter (+0.8 %
+    against +4.0 %). docs/3d.md, "Twicing".
+    """
     return "twicing" if dim == 3 and not wetting else "average"
 
 
