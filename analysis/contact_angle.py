@@ -211,11 +211,16 @@ def young_laplace_apex_angle_2d(area, height, sigma, rho, g):
     if not (area > 0 and height > 0):
         raise ValueError(f"area and height must be positive, got {area}, {height}")
     ds = math.sqrt(area) / 400.0
-    lo, hi = 1.0, 179.0
-    for _ in range(30):
+    return _bisect(lambda th: young_laplace_profile_2d(th, area, sigma, rho, g, ds=ds)[1].max() < height,
+                   1.0, 179.0, 30)
+
+
+def _bisect(below, lo, hi, iters):
+    """Midpoint of [lo, hi] after ``iters`` halvings that keep the root of a
+    monotone test inside: ``below(x)`` is True left of the root, False right of it."""
+    for _ in range(iters):
         mid = 0.5 * (lo + hi)
-        _, y = young_laplace_profile_2d(mid, area, sigma, rho, g, ds=ds)
-        lo, hi = (mid, hi) if y.max() < height else (lo, mid)
+        lo, hi = (mid, hi) if below(mid) else (lo, mid)
     return 0.5 * (lo + hi)
 
 
@@ -370,14 +375,7 @@ def cap_angle_from_wetted_radius(volume, base_radius):
     whose line has not moved."""
     if not (volume > 0 and base_radius > 0):
         raise ValueError(f"volume and base_radius must be positive, got {volume}, {base_radius}")
-    lo, hi = 1e-6, 180.0 - 1e-6
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        if spherical_cap_volume(base_radius, mid) < volume:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    return _bisect(lambda th: spherical_cap_volume(base_radius, th) < volume, 1e-6, 180.0 - 1e-6, 80)
 
 
 def cap_angle_from_height(volume, height):
