@@ -111,6 +111,7 @@ class Shifting:
     max_shift: float = 0.1        # / l0, cap of one step's shift
     correct_velocity: bool = False  # carry u to the new position: u += (dr . grad) u (measured: destabilising)
     speed: str = "local"          # U in D = A l0 U dt: "local" max_j |u_j - u_i| | "absolute" |u_i|
+    wall_band: float = 0.0        # / l0: no shift for fluid particles with a wall particle closer than this
 
 
 @dataclass(frozen=True)
@@ -433,6 +434,7 @@ def _shifting(t):
         max_shift=t.number("max_shift", 0.1, positive=True, hi=0.5),
         correct_velocity=t.boolean("correct_velocity", False),
         speed=t.string("speed", "local", choices=("local", "absolute")),
+        wall_band=t.number("wall_band", 0.0, nonneg=True, hi=10.0),
     )
     t.done()
     return s

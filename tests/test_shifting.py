@@ -78,6 +78,7 @@ def test_surface_shift_is_tangential_and_every_shift_is_capped():
     ("shifting.correct_velocity", 1, "true or false"),
     ("shifting.A", 2.0, "unknown key"),
     ("shifting.speed", "global", "must be one of"),
+    ("shifting.wall_band", -1.0, "must be >= 0"),
 ])
 def test_bad_shifting_keys_name_the_key(key, value, reason):
     with pytest.raises(SceneError) as e:
@@ -134,9 +135,61 @@ def test_shifted_drop_keeps_its_volume_and_particles():
     assert shifted > 0
 
 
+def _shifts_near_a_floor(wall_band, steps=15):
+    """(height above the floor's first fluid layer / l0, |shift| / l0) of the fluid
+    particles in the last of ``steps`` steps of the coarse sessile drop with shifting."""
+    from mpi4py import MPI
+
+    from mpsmpi.kernels import FLUID
+    from mpsmpi.stepper import Simulation
+
+    sc = load_scene("jobs/wetting_spread.toml", {"l0": 1e-4, "shifting.coefficient": 5.0,
+                                                "shifting.wall_band": wall_band})
+    sim = Simulation(sc, MPI.COMM_SELF)
+    effect = next(e for e in sim.effects if e.name == "shifting")
+    correct, seen = effect.correct, {}
+
+    def spy(st):
+        n = st.n_own
+        fluid = st.kind[:n] == FLUID
+        before = st.pos[:n][fluid].copy()
+        correct(st)
+        seen["h"] = (before[:, 1] - sc.walls[0].lo[1]) / sc.l0 - 0.5
+        seen["shift"] = np.linalg.norm(st.pos[:n][fluid] - before, axis=1) / sc.l0
+
+    effect.correct = spy
+    try:
+        for _ in range(steps):
+            sim.step()
+    finally:
+        sim.ppe.destroy()
+    return seen["h"], seen["shift"]
+
+
+def test_wall_band_leaves_the_particles_next_to_a_wall_unshifted():
+    """With wall_band = 2 the two fluid layers on the floor (h = 0 and 1 l0 above the
+    first layer) are not moved by the shift and the layers above are; without it the
+    floor layers are shifted too."""
+    h, shift = _shifts_near_a_floor(2.0)
+    assert shift[h < 1.8].max() == 0.0
+    assert shift[h > 2.2].max() > 1e-6
+    h0, shift0 = _shifts_near_a_floor(0.0)
+    assert shift0[h0 < 1.8].max() > 1e-6
+
+
 @pytest.mark.mpi(min_size=2)
 def test_shifted_drop_agrees_between_1_and_2_ranks():
     sc = load_scene("jobs/hard/dt_near_limit.toml", {"l0": 1e-4, "shifting.coefficient": 5.0,
                                                       "parallel.rebalance_every": 7})
     par, _ = compare_rank_counts(sc, 40)
     assert par.step_no == 40
+
+
+@pytest.mark.mpi(min_size=2)
+def test_wall_band_shifting_agrees_between_1_and_2_ranks():
+    """The band test reads the wall normals of halo particles: a sessile drop cut by
+    the slab edge gives the same state on 1 and 2 ranks."""
+    sc = load_scene("jobs/wetting_spread.toml", {"l0": 1e-4, "shifting.coefficient": 5.0,
+                                                "shifting.wall_band": 2.0})
+    par, _ = compare_rank_counts(sc, 30)
+    assert par.step_no == 30

@@ -17,13 +17,17 @@ physical force: a particle keeps its mass, so the fluid volume changes only
 through the PND of the moved particles. With ``correct_velocity`` the
 velocity is carried to the new position by the first Taylor term,
 u_i += (dr_i . grad) u_i, with the MPS gradient over fluid neighbours.
+With ``wall_band`` > 0 the fluid particles less than wall_band l0 above the
+first fluid layer of a wall are not shifted: the shift's pull towards the
+sparse side would otherwise act on a contact line like a spreading force
+(a line that should recede stays out; docs/surface_tension.md).
 Measurements and the reasons for the choices: docs/stability.md.
 """
 import numpy as np
 
 from . import Effect
 from ..kernels import FLUID
-from ..kernels.curvature_fit import colour_normal
+from ..kernels.curvature_fit import colour_normal, wall_height
 from ..kernels.operators import gradient_scalar, neighbour_count, number_density
 from ..kernels.shifting import concentration_gradient, shift_vectors, velocity_spread
 
@@ -46,7 +50,8 @@ class ParticleShifting(Effect):
         self.beta = scene.surface.beta
         self.count_ratio = scene.surface.count_ratio
         self.re_normal = NORMAL_RADIUS * scene.l0
-        self.radius = max(ctx.re_pnd, self.re_normal)
+        self.wall_band = params.wall_band * scene.l0
+        self.radius = max(ctx.re_pnd, self.re_normal, self.wall_band + 1.5 * scene.l0)
 
     def _surface(self, state):
         """Free-surface flags of the owned particles at the current positions."""
@@ -65,6 +70,11 @@ class ParticleShifting(Effect):
         state.refresh_halo(pos=True, vel=True)
         fluid = state.kind[:n] == FLUID
         surface = self._surface(state) & fluid
+        shifted = fluid
+        if self.wall_band > 0:
+            h = np.zeros(n)
+            wall_height(state.pos, state.kind, state.normal, state.ptr, state.idx, fluid, self.wall_band, self.l0, h)
+            shifted = fluid & (h >= self.wall_band)
         grad_c = np.zeros((n, d))
         concentration_gradient(state.pos, state.kind, state.ptr_pnd, state.idx_pnd, ctx.re_pnd, 2.0 * d / ctx.n0,
                                MASK_ALL, fluid, grad_c)
@@ -77,7 +87,7 @@ class ParticleShifting(Effect):
         else:
             speed = np.sqrt((state.vel[:n] ** 2).sum(axis=1))
         shift = np.zeros((n, d))
-        shift_vectors(grad_c, speed, state.dt, self.A * self.l0, surface, normal, self.max_shift, fluid,
+        shift_vectors(grad_c, speed, state.dt, self.A * self.l0, surface, normal, self.max_shift, shifted,
                       shift)
         if self.correct_velocity:
             du = np.zeros((n, d))
