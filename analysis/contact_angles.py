@@ -12,6 +12,10 @@ on the wall by a receding line are not the drop. The angle is inside the
 liquid; the reference is the scene's static angle ``wetting.contact_angle``
 (degrees). The circle fits of earlier versions are kept as
 ``angle_circle_lower`` (lower half of the drop) and ``angle_all_points``.
+Beside the last frame's angle, ``angle_late_mean`` / ``_min`` / ``_max`` give
+the same fit over the frames of the run's last fifth (``LATE_FRACTION``): a
+drop whose line still sloshes swings by a few degrees between frames, and the
+mean is the angle it swings about.
 
 Why the Young-Laplace fit (measured on lattice particles filling exact
 Bond-0.13 drops, three lattice offsets): it reads 30.3-30.6 / 60.1-60.8 /
@@ -48,9 +52,13 @@ VARIABLES = {
     "n_surface": {"units": "1", "long_name": "surface particles fitted"},
     "t_frame": {"units": "s", "long_name": "time of the measured frame"},
     "n_left_out": {"units": "1", "long_name": "fluid particles off the drop's connected set, not fitted"},
+    "angle_late_mean": {"units": "degree", "long_name": "mean of the Young-Laplace fit over the last fifth of the run"},
+    "angle_late_min": {"units": "degree", "long_name": "smallest Young-Laplace fit over the last fifth of the run"},
+    "angle_late_max": {"units": "degree", "long_name": "largest Young-Laplace fit over the last fifth of the run"},
     "angle_apex": {"units": "degree",
                    "long_name": "angle of the Young-Laplace drop of the body's area through its apex (top + l0/2)"},
 }
+LATE_FRACTION = 0.2   # the frames with t >= (1 - LATE_FRACTION) t_last give the angle_late_* values
 
 
 def surface_flags(fluid_pos, other_pos, l0, re_over_l0=2.1, beta=0.97, other_kind=None):
@@ -78,36 +86,55 @@ def surface_flags(fluid_pos, other_pos, l0, re_over_l0=2.1, beta=0.97, other_kin
     return n < beta * n0
 
 
-def measure_contact_angle(scene, path) -> dict:
-    """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
-    from mpsmpi.output import open_frames
+def _young_laplace_fit(scene, pos_all, wall):
+    """(Young-Laplace fit dict, drop-body positions, surface flags) of one frame's fluid positions."""
+    from .contact_angle import drop_body, young_laplace_angle
 
-    from .contact_angle import contact_angle, drop_body, young_laplace_angle, young_laplace_apex_angle_2d
-
-    if scene.dim != 2 or scene.wetting is None or not scene.walls:
-        raise ValueError("needs a 2D scene with the wetting effect and a wall")
-    fr = open_frames(path, frames=slice(-1, None))
-    wall = open_frames(path, "wall", frames=slice(-1, None))
-    pos_all = fr.position.values[0]
     pos = pos_all[drop_body(pos_all, scene.l0)]   # particles left on the wall are not the drop
     surf = surface_flags(pos, wall.position.values, scene.l0, scene.kernel.re_pnd, scene.surface.beta,
                          wall.kind.values)
     wall_y = scene.walls[0].lo[-1]   # floor and tank: the fluid side is at lo[-1]
+    g = -scene.gravity.g[-1] if scene.gravity is not None else 0.0
+    yl = young_laplace_angle(pos[surf], wall_y, len(pos) * scene.l0 ** scene.dim, float(pos[:, 0].mean()),
+                             scene.surface_tension.sigma, scene.material.density, g, offset=0.5 * scene.l0,
+                             exclude_below=1.5 * scene.l0)
+    return yl, pos, surf
+
+
+def measure_contact_angle(scene, path) -> dict:
+    """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
+    from mpsmpi.output import open_frames
+
+    from .contact_angle import contact_angle, young_laplace_apex_angle_2d
+
+    if scene.dim != 2 or scene.wetting is None or not scene.walls:
+        raise ValueError("needs a 2D scene with the wetting effect and a wall")
+    frames = open_frames(path)
+    wall = open_frames(path, "wall", frames=slice(-1, None))
+    times = frames.time.values
+    late = [f for f in range(len(times)) if times[f] >= (1 - LATE_FRACTION) * times[-1]]
+    late_angles = []
+    for f in late:
+        pos_f = frames.position.values[f]
+        late_angles.append(_young_laplace_fit(scene, pos_f[np.isfinite(pos_f[:, 0])], wall)[0]["angle_deg"])
+    pos_all = frames.position.values[-1]
+    pos_all = pos_all[np.isfinite(pos_all[:, 0])]
+    yl, pos, surf = _young_laplace_fit(scene, pos_all, wall)
+    wall_y = scene.walls[0].lo[-1]
     l0 = scene.l0
     g = -scene.gravity.g[-1] if scene.gravity is not None else 0.0
-    yl = young_laplace_angle(pos[surf], wall_y, len(pos) * l0 ** scene.dim, float(pos[:, 0].mean()),
-                             scene.surface_tension.sigma, scene.material.density, g, offset=0.5 * l0,
-                             exclude_below=1.5 * l0)
     res = contact_angle(pos[surf], wall_y, exclude_below=1.5 * l0, lower_fraction=0.5)
     full = contact_angle(pos[surf], wall_y, exclude_below=1.5 * l0)
     theta0 = scene.wetting.contact_angle
     apex = young_laplace_apex_angle_2d(len(pos) * l0 ** 2, float(pos[:, 1].max()) - wall_y + 0.5 * l0,
                                        scene.surface_tension.sigma, scene.material.density, g)
     return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0, "angle_apex": apex,
+            "angle_late_mean": float(np.mean(late_angles)), "angle_late_min": float(np.min(late_angles)),
+            "angle_late_max": float(np.max(late_angles)),
             "angle_circle_lower": res["angle_deg"], "angle_all_points": full["angle_deg"],
             "radius": res["radius"], "base_half_width": res["base_half_width"],
             "rms_residual": yl["rms_residual"], "n_surface": int(surf.sum()), "n_left_out": len(pos_all) - len(pos),
-            "t_frame": float(fr.time.values[0])}
+            "t_frame": float(times[-1])}
 
 
 def contact_angles(study, quick: bool = False, results=RESULTS_DIR):

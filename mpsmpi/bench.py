@@ -74,8 +74,9 @@ CASES = {
                         "surface"),
     "droplet_potential_1e5": ("jobs/droplet_oscillation.toml",
                               {"l0": 5.6e-6, "surface_tension.model": "potential"}, (), "surface"),
-    "sessile_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("surface_tension", "wetting"), "surface"),
-    "sessile_wetting_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, (), "surface"),
+    # the scene's particle shifting is left out of both: the overhead is surface tension + wetting's alone
+    "sessile_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("surface_tension", "wetting", "shifting"), "surface"),
+    "sessile_wetting_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("shifting",), "surface"),
 }
 # the cases of the per-particle-step growth curve (the 2D dam break at each size)
 GROWTH_GROUPS = ("size", "big")

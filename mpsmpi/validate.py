@@ -242,7 +242,9 @@ def wetting_spread(np_, quick=False, models=("csf", "potential")):
         # Young-Laplace fit; the circle fits kept (analysis/contact_angles.py)
         m = measure_contact_angle(sc, out)
         info = dict(_run_info(out), angle_all_points_deg=m["angle_all_points"],
-                    angle_circle_lower_deg=m["angle_circle_lower"])
+                    angle_circle_lower_deg=m["angle_circle_lower"], angle_late_mean_deg=m["angle_late_mean"],
+                    angle_late_min_deg=m["angle_late_min"], angle_late_max_deg=m["angle_late_max"],
+                    n_left_out=m["n_left_out"])
         # reported beside it: the whole drop's shape (the fit reads the cap above the line; docs/3d.md,
         # "Sessile drops: the shape")
         return [record(case, "equilibrium contact angle (deg), Young-Laplace fit", sc.wetting.contact_angle,
