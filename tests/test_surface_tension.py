@@ -457,3 +457,37 @@ def test_stabilised_potential_droplet_has_lamb_period():
     fit = fit_damped_oscillation(t, dfm)
     assert (after.max() - after[0]) / after[0] <= 0.01
     assert abs(fit["period"] - T) / T <= 0.03
+
+
+def test_contact_angle_record_reads_the_last_frame_and_the_late_frames(tmp_path):
+    """analysis.contact_angles.measure_contact_angle on a short coarse run (R/l0 = 10,
+    2 ms, a frame every 0.25 ms): the record's angle is the last frame's fit, and the
+    late mean / min / max are those of the fits of the frames in the last fifth
+    (t >= 1.6 ms: the frames at 1.75 and 2 ms), each recomputed here from the frames."""
+    from analysis.contact_angles import _young_laplace_fit, measure_contact_angle
+    from mpsmpi.launch import run_scene
+    from mpsmpi.output import open_frames
+
+    over = {"l0": 1e-4, "domain.lo": [-3e-3, -1e-3], "time.t_end": 0.002, "output.every": 2.5e-4,
+            "wetting.contact_angle": 120.0}
+    out = tmp_path / "sessile.h5"
+    rc, _, err = run_scene("jobs/wetting_spread.toml", out, 1, over)
+    assert rc == 0, err
+    sc = load_scene("jobs/wetting_spread.toml", over)
+    m = measure_contact_angle(sc, out)
+    frames = open_frames(out)
+    wall = open_frames(out, "wall", frames=slice(-1, None))
+    times = frames.time.values
+    assert times[-1] == pytest.approx(0.002)
+
+    def fit_at(t):
+        f = int(np.argmin(np.abs(times - t)))
+        assert times[f] == pytest.approx(t)
+        pos = frames.position.values[f]
+        return _young_laplace_fit(sc, pos[np.isfinite(pos[:, 0])], wall)[0]["angle_deg"]
+
+    late = [fit_at(1.75e-3), fit_at(2e-3)]
+    assert m["angle"] == late[-1] and m["t_frame"] == pytest.approx(0.002)
+    assert m["angle_late_mean"] == pytest.approx(np.mean(late))
+    assert (m["angle_late_min"], m["angle_late_max"]) == (min(late), max(late))
+    assert late[0] != late[1]   # the drop moves: the two late frames differ
