@@ -112,14 +112,14 @@ def measure_contact_angle(scene, path) -> dict:
     frames = open_frames(path)
     wall = open_frames(path, "wall", frames=slice(-1, None))
     times = frames.time.values
-    late = [f for f in range(len(times)) if times[f] >= (1 - LATE_FRACTION) * times[-1]]
     late_angles = []
-    for f in late:
-        pos_f = frames.position.values[f]
-        late_angles.append(_young_laplace_fit(scene, pos_f[np.isfinite(pos_f[:, 0])], wall)[0]["angle_deg"])
-    pos_all = frames.position.values[-1]
-    pos_all = pos_all[np.isfinite(pos_all[:, 0])]
-    yl, pos, surf = _young_laplace_fit(scene, pos_all, wall)
+    for f in range(len(times)):   # the last frame is the last of the late ones
+        if times[f] < (1 - LATE_FRACTION) * times[-1]:
+            continue
+        pos_all = frames.position.values[f]
+        pos_all = pos_all[np.isfinite(pos_all[:, 0])]
+        yl, pos, surf = _young_laplace_fit(scene, pos_all, wall)
+        late_angles.append(yl["angle_deg"])
     wall_y = scene.walls[0].lo[-1]
     l0 = scene.l0
     g = -scene.gravity.g[-1] if scene.gravity is not None else 0.0

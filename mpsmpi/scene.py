@@ -111,7 +111,7 @@ class Shifting:
     max_shift: float = 0.1        # / l0, cap of one step's shift
     correct_velocity: bool = False  # carry u to the new position: u += (dr . grad) u (measured: destabilising)
     speed: str = "local"          # U in D = A l0 U dt: "local" max_j |u_j - u_i| | "absolute" |u_i|
-    wall_band: float = 0.0        # / l0: no shift for fluid particles with a wall particle closer than this
+    wall_band: float = 0.0        # / l0: no shift below this height above a wall's first fluid layer
 
 
 @dataclass(frozen=True)
