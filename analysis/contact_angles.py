@@ -103,19 +103,20 @@ def _young_laplace_fit(scene, pos_all, wall):
 
 def measure_contact_angle(scene, path) -> dict:
     """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
-    from mpsmpi.output import open_frames
+    from mpsmpi.output import frame_times, open_frames
 
     from .contact_angle import contact_angle, young_laplace_apex_angle_2d
 
     if scene.dim != 2 or scene.wetting is None or not scene.walls:
         raise ValueError("needs a 2D scene with the wetting effect and a wall")
-    frames = open_frames(path)
+    times = frame_times(path)
+    # only the late frames are read (the last frame is the last of them)
+    first = int(np.searchsorted(times, (1 - LATE_FRACTION) * times[-1], side="left"))
+    frames = open_frames(path, frames=slice(first, None))
     wall = open_frames(path, "wall", frames=slice(-1, None))
     times = frames.time.values
     late_angles = []
-    for f in range(len(times)):   # the last frame is the last of the late ones
-        if times[f] < (1 - LATE_FRACTION) * times[-1]:
-            continue
+    for f in range(len(times)):
         pos_all = frames.position.values[f]
         pos_all = pos_all[np.isfinite(pos_all[:, 0])]
         yl, pos, surf = _young_laplace_fit(scene, pos_all, wall)

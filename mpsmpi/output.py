@@ -804,6 +804,19 @@ def open_diagnostics(path: str | os.PathLike) -> xr.Dataset:
         return xr.Dataset(data, coords={"time": _time_coord(obs["time"][:n])}, attrs=attrs)
 
 
+def frame_times(path: str | os.PathLike, group: str = "fluid") -> np.ndarray:
+    """Simulated times (s) of a group's particle frames, without reading the
+    frames: to pick a window (``open_frames(..., frames=slice(k, None))``)
+    of a long run."""
+    with _open(path) as f:
+        particles = f.get("particles")
+        if particles is None or group not in particles:
+            raise KeyError(f"{f.filename} has no particles group {group!r}")
+        g = particles[group]
+        clock = g["position"] if group == "fluid" else g["pressure"]
+        return clock["time"][:]
+
+
 def open_frames(path: str | os.PathLike, group: str = "fluid", frames: slice | None = None) -> xr.Dataset:
     """Particle frames of one group as an xarray Dataset.
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from mpsmpi.output import RunWriter, info, open_diagnostics, open_frames, write_xdmf
+from mpsmpi.output import RunWriter, frame_times, info, open_diagnostics, open_frames, write_xdmf
 
 DIM = 2
 N_FLUID, N_WALL, N_DUMMY = 12, 6, 4
@@ -227,6 +227,11 @@ def test_round_trip(tmp_path):
 
     last = open_frames(path, frames=slice(-1, None))
     np.testing.assert_array_equal(last["position"], expected_group("fluid")["position"][-1:])
+    # the frame clock alone, for picking a window of a long run
+    np.testing.assert_array_equal(frame_times(path), fluid["time"].values)
+    np.testing.assert_array_equal(frame_times(path, "wall"), wall["time"].values)
+    with pytest.raises(KeyError, match="no particles group 'gas'"):
+        frame_times(path, "gas")
 
 
 def test_xdmf_opens_in_vtk(tmp_path):
