@@ -15,7 +15,11 @@ liquid; the reference is the scene's static angle ``wetting.contact_angle``
 Beside the last frame's angle, ``angle_late_mean`` / ``_min`` / ``_max`` give
 the same fit over the frames of the run's last fifth (``LATE_FRACTION``): a
 drop whose line still sloshes swings by a few degrees between frames, and the
-mean is the angle it swings about.
+mean is the angle it swings about. ``centroid_height_late_range`` is how far
+the drop's body still moves up and down over those frames: a 150 deg drop
+that bounces on its foot reads 19-21 deg per l0 of centroid height
+(docs/surface_tension.md), so a range of a few tenths of l0 says that its
+last frame is not an equilibrium.
 
 Why the Young-Laplace fit (measured on lattice particles filling exact
 Bond-0.13 drops, three lattice offsets): it reads 30.3-30.6 / 60.1-60.8 /
@@ -57,6 +61,8 @@ VARIABLES = {
     "angle_late_max": {"units": "degree", "long_name": "largest Young-Laplace fit over the last fifth of the run"},
     "angle_apex": {"units": "degree",
                    "long_name": "angle of the Young-Laplace drop of the body's area through its apex (top + l0/2)"},
+    "centroid_height_late_range": {"units": "m",
+                                   "long_name": "range of the drop body's centroid height over the last fifth of the run"},
 }
 LATE_FRACTION = 0.2   # the frames with t >= (1 - LATE_FRACTION) t_last give the angle_late_* values
 
@@ -115,12 +121,13 @@ def measure_contact_angle(scene, path) -> dict:
     frames = open_frames(path, frames=slice(first, None))
     wall = open_frames(path, "wall", frames=slice(-1, None))
     times = frames.time.values
-    late_angles = []
+    late_angles, late_heights = [], []
     for f in range(len(times)):
         pos_all = frames.position.values[f]
         pos_all = pos_all[np.isfinite(pos_all[:, 0])]
         yl, pos, surf = _young_laplace_fit(scene, pos_all, wall)
         late_angles.append(yl["angle_deg"])
+        late_heights.append(float(pos[:, -1].mean()))
     wall_y = scene.walls[0].lo[-1]
     l0 = scene.l0
     g = -scene.gravity.g[-1] if scene.gravity is not None else 0.0
@@ -132,6 +139,7 @@ def measure_contact_angle(scene, path) -> dict:
     return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0, "angle_apex": apex,
             "angle_late_mean": float(np.mean(late_angles)), "angle_late_min": float(np.min(late_angles)),
             "angle_late_max": float(np.max(late_angles)),
+            "centroid_height_late_range": float(np.ptp(late_heights)),
             "angle_circle_lower": res["angle_deg"], "angle_all_points": full["angle_deg"],
             "radius": res["radius"], "base_half_width": res["base_half_width"],
             "rms_residual": yl["rms_residual"], "n_surface": int(surf.sum()), "n_left_out": len(pos_all) - len(pos),

@@ -244,7 +244,8 @@ def wetting_spread(np_, quick=False, models=("csf", "potential")):
         info = dict(_run_info(out), angle_all_points_deg=m["angle_all_points"],
                     angle_circle_lower_deg=m["angle_circle_lower"], angle_late_mean_deg=m["angle_late_mean"],
                     angle_late_min_deg=m["angle_late_min"], angle_late_max_deg=m["angle_late_max"],
-                    n_left_out=m["n_left_out"])
+                    n_left_out=m["n_left_out"],
+                    centroid_height_late_range_l0=m["centroid_height_late_range"] / sc.l0)
         # reported beside it: the whole drop's shape (the fit reads the cap above the line; docs/3d.md,
         # "Sessile drops: the shape")
         return [record(case, "equilibrium contact angle (deg), Young-Laplace fit", sc.wetting.contact_angle,

@@ -484,10 +484,13 @@ def test_contact_angle_record_reads_the_last_frame_and_the_late_frames(tmp_path)
         f = int(np.argmin(np.abs(times - t)))
         assert times[f] == pytest.approx(t)
         pos = frames.position.values[f]
-        return _young_laplace_fit(sc, pos[np.isfinite(pos[:, 0])], wall)[0]["angle_deg"]
+        yl, body, _ = _young_laplace_fit(sc, pos[np.isfinite(pos[:, 0])], wall)
+        return yl["angle_deg"], body[:, 1].mean()
 
-    late = [fit_at(1.75e-3), fit_at(2e-3)]
+    (a1, h1), (a2, h2) = fit_at(1.75e-3), fit_at(2e-3)
+    late = [a1, a2]
     assert m["angle"] == late[-1] and m["t_frame"] == pytest.approx(0.002)
     assert m["angle_late_mean"] == pytest.approx(np.mean(late))
     assert (m["angle_late_min"], m["angle_late_max"]) == (min(late), max(late))
     assert late[0] != late[1]   # the drop moves: the two late frames differ
+    assert m["centroid_height_late_range"] == pytest.approx(abs(h2 - h1)) and h1 != h2
