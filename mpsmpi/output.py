@@ -809,12 +809,17 @@ def frame_times(path: str | os.PathLike, group: str = "fluid") -> np.ndarray:
     frames: to pick a window (``open_frames(..., frames=slice(k, None))``)
     of a long run."""
     with _open(path) as f:
-        particles = f.get("particles")
-        if particles is None or group not in particles:
-            raise KeyError(f"{f.filename} has no particles group {group!r}")
-        g = particles[group]
-        clock = g["position"] if group == "fluid" else g["pressure"]
-        return clock["time"][:]
+        return _frame_group(f, group)[1]["time"][:]
+
+
+def _frame_group(f: h5py.File, group: str):
+    """(particles group, the group that carries its frame clock): the fluid's
+    position frames, the walls' pressure frames (their position is one frame)."""
+    particles = f.get("particles")
+    if particles is None or group not in particles:
+        raise KeyError(f"{f.filename} has no particles group {group!r}")
+    g = particles[group]
+    return g, (g["position"] if group == "fluid" else g["pressure"])
 
 
 def open_frames(path: str | os.PathLike, group: str = "fluid", frames: slice | None = None) -> xr.Dataset:
@@ -835,12 +840,8 @@ def open_frames(path: str | os.PathLike, group: str = "fluid", frames: slice | N
         attrs = _root_attrs(f)
         attrs["source"] = f.filename
         attrs["group"] = group
-        particles = f.get("particles")
-        if particles is None or group not in particles:
-            raise KeyError(f"{f.filename} has no particles group {group!r}")
-        g = particles[group]
+        g, clock = _frame_group(f, group)
         dim = int(f.attrs["dim"])
-        clock = g["position"] if group == "fluid" else g["pressure"]
         start, stop, stride = frames.indices(clock["time"].shape[0])
         if stride < 1:
             raise ValueError("frames must be a slice with a positive step")
