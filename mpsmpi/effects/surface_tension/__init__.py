@@ -77,6 +77,13 @@ def _height_fit_degree_in_3d(scene):
     return None
 
 
+def _parallel_curve_in_2d(scene):
+    st = scene.surface_tension
+    if st.model == "csf" and st.interface_curvature == "parallel" and scene.dim != 2:
+        return "interface_curvature", "'parallel' is 2D only (the 3D estimators give no principal curvatures)"
+    return None
+
+
 def _momentum_only_of_a_free_fluid(scene):
     if scene.surface_tension.conserve_momentum and (scene.walls or scene.gravity is not None):
         return "conserve_momentum", ("only for a free fluid (no [[wall]], no [gravity]): walls and gravity "
@@ -154,6 +161,10 @@ TABLES = (
                "CSF pressure coupling: hold P = sigma kappa at the surface particle (`\"particle\"`) or at the "
                "interface l0/2 beyond its column, extrapolated with the previous step's pressure gradient "
                "(`\"interface\"`, a prototype; docs/journal/convergence.md 7.5)"),
+        choice("interface_curvature", ("fit", "parallel"), "fit",
+               "CSF `surface_condition = \"interface\"`: the jump's curvature, that of the curve fitted to the "
+               "particle centres (`\"fit\"`) or of its parallel curve at the interface l0/2 beyond them, "
+               "kappa / (1 + kappa l0/2) (`\"parallel\"`, 2D, a prototype; docs/journal/convergence.md 15)"),
         number("rs", 3.1, "potential: cut-off radius", unit="l0", ge=1.5, le=6.0),
         choice("scaling", ("plain", "ishii"), "plain",
                "potential: `\"plain\"` (calibrated pair force) or `\"ishii\"` (the study's eq. 14, kept to "
@@ -166,11 +177,12 @@ TABLES = (
         _fade_needs_the_all_point_fit,
         only_when("model", "attraction", "gradient"),
         only_when("model", "csf", "re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points",
-                  "coupling", "surface_fade", "surface_condition"),
+                  "coupling", "surface_fade", "surface_condition", "interface_curvature"),
         only_when("coupling", "pressure", "surface_condition"),
+        only_when("surface_condition", "interface", "interface_curvature"),
         only_when("curvature", "height_fit", "curvature_length", "fit_scale", "fit_degree", "fit_correction"),
         _height_fit_needs_its_length,
-    ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d), reads=("wetting",)),
+    ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d, _parallel_curve_in_2d), reads=("wetting",)),
     Table("wetting", "wall wetting, a modifier of the surface-tension effect", (
         number("contact_angle", doc="static contact angle theta_0", unit="degrees", gt=0, lt=180),
         choice("model", ("young", "gnbc"), "young",

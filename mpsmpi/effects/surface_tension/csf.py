@@ -22,6 +22,7 @@ from ...kernels import csf as K
 from .contact_line import WETTING_MODELS, NoContactLine
 from .coupling import COUPLINGS, SURFACE_CONDITIONS
 from .curvature import build_surface_curvature, needs_calibration
+from .interface_curvature import INTERFACE_CURVATURES
 
 
 def capillary_dt(scene, ctx, sigma):
@@ -48,6 +49,8 @@ class CSFSurfaceTension(Effect):
         coupling_cls, line_cls = COUPLINGS[params.coupling]
         if params.coupling == "pressure":
             coupling_cls = SURFACE_CONDITIONS[params.surface_condition]
+            if params.surface_condition == "interface":
+                coupling_cls = INTERFACE_CURVATURES[params.interface_curvature]
         band = consts.re_st * l0
         if scene.wetting is not None:
             line_cls = WETTING_MODELS[scene.wetting.model] or line_cls
