@@ -164,7 +164,8 @@ TABLES = (
         choice("interface_curvature", ("fit", "parallel"), "fit",
                "CSF `surface_condition = \"interface\"`: the jump's curvature, that of the curve fitted to the "
                "particle centres (`\"fit\"`) or of its parallel curve at the interface l0/2 beyond them, "
-               "kappa / (1 + kappa l0/2) (`\"parallel\"`, 2D, a prototype; docs/journal/convergence.md 15)"),
+               "kappa / (1 + kappa l0/2) (`\"parallel\"`, 2D, a measured prototype, not adopted: it overshoots, mode 3 +4.4 %; "
+               "docs/journal/convergence.md 15)"),
         number("rs", 3.1, "potential: cut-off radius", unit="l0", ge=1.5, le=6.0),
         choice("scaling", ("plain", "ishii"), "plain",
                "potential: `\"plain\"` (calibrated pair force) or `\"ishii\"` (the study's eq. 14, kept to "
