@@ -46,6 +46,7 @@ def main(argv=None):
     from mpsmpi.cli import parse_overrides
     from mpsmpi.kernels import FLUID
     from mpsmpi.scene import load_scene
+    from mpsmpi.pressure_poisson import PPESolveError
     from mpsmpi.stepper import DivergenceError, Simulation
 
     sc = load_scene(a.scene, parse_overrides(a.set))
@@ -119,7 +120,7 @@ def main(argv=None):
                 print(f"step {sim.step_no} t {sim.t:.5g} wall {time.perf_counter() - wall0:.0f} s "
                       f"gap {series['min_surface_gap'][-1]:.3f} l0 flips {series['entered'][-1]}/"
                       f"{series['left'][-1]}", flush=True)
-    except DivergenceError as e:
+    except (DivergenceError, PPESolveError) as e:
         reason = str(e)
         print(f"diverged: {reason}", flush=True)
     finally:
