@@ -63,6 +63,9 @@ def test_period_growth_is_the_records_running_mean():
     assert first == pytest.approx(1 + 1e-3 * 1.5, rel=1e-3)
     assert growth == pytest.approx(1e-3 * 8 / first, rel=2e-2)
     assert last == pytest.approx(growth, rel=1e-9)
+    from mpsmpi.harness.stress import energy_growth
+
+    assert growth == pytest.approx(energy_growth(t, v, 1.0, 1.0), rel=1e-12)
 
 
 def test_nearest_finds_the_pair():
