@@ -154,6 +154,10 @@ TABLES = (
                "CSF pressure coupling: hold P = sigma kappa at the surface particle (`\"particle\"`) or at the "
                "interface l0/2 beyond its column, extrapolated with the previous step's pressure gradient "
                "(`\"interface\"`, a prototype; docs/journal/convergence.md 7.5)"),
+        number("interface_depth_max", 0.0, "CSF `surface_condition = \"interface\"`: the largest depth below "
+               "the interface the jump is extrapolated over (the depth is read along the normal within the "
+               "neighbour list's reach, so across a closing neck it reads the other drop); 0: no limit "
+               "(docs/journal/convergence.md 13)", unit="l0", ge=0, le=10.0),
         number("rs", 3.1, "potential: cut-off radius", unit="l0", ge=1.5, le=6.0),
         choice("scaling", ("plain", "ishii"), "plain",
                "potential: `\"plain\"` (calibrated pair force) or `\"ishii\"` (the study's eq. 14, kept to "
@@ -168,6 +172,7 @@ TABLES = (
         only_when("model", "csf", "re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points",
                   "coupling", "surface_fade", "surface_condition"),
         only_when("coupling", "pressure", "surface_condition"),
+        only_when("surface_condition", "interface", "interface_depth_max"),
         only_when("curvature", "height_fit", "curvature_length", "fit_scale", "fit_degree", "fit_correction"),
         _height_fit_needs_its_length,
     ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d), reads=("wetting",)),

@@ -104,7 +104,18 @@ class InterfacePressureJump(PressureJump):
     at r*. Why: holding sigma kappa on particles a depth delta inside makes a
     harmonic mode pressure A (r/R)^n too large by n delta/R, the period short
     by n delta/(2R) (docs/journal/convergence.md 7.4).
+
+    ``depth_max`` (m, 0: no limit) clips delta_i. Why: delta_i reads the
+    column of fluid along n_i within the neighbour list's reach, so where the
+    normal crosses a gap or a neck into more fluid (the crevice of two drops
+    that have just touched) delta_i reads up to the reach (7.7 l0 on the
+    merging pair), and the extrapolation over it, with the steep pressure
+    there, diverged within 8 steps (docs/journal/convergence.md 13).
     """
+
+    def __init__(self, curvature, contact_line, sigma, rho, l0, surface_gradient, depth_max=0.0):
+        super().__init__(curvature, contact_line, sigma, rho, l0, surface_gradient)
+        self.depth_max = depth_max
 
     def _to_the_particle(self, state, rows, normal, out):
         if len(rows) == 0 or not np.any(state.pressure):
@@ -118,6 +129,8 @@ class InterfacePressureJump(PressureJump):
         grad = np.zeros((n, state.dim))
         corrected_gradient_rows(rows, state.pos, state.kind, state.ptr_pnd, state.idx_pnd, state.pressure,
                                 ctx.re_pnd, state.dim / ctx.n0, MASK_FLUID_WALL, CORRECTED_DET_FLOOR, grad)
+        if self.depth_max > 0:
+            np.minimum(depth, self.depth_max, out=depth)
         out[rows] -= depth[rows] * np.einsum("ij,ij->i", normal[rows], grad[rows])
 
 

@@ -14,6 +14,7 @@ options. Capillary time-step limit: dt <= c_cap sqrt(rho l0^3 / (2 pi sigma)).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 from .. import Effect
@@ -48,6 +49,8 @@ class CSFSurfaceTension(Effect):
         coupling_cls, line_cls = COUPLINGS[params.coupling]
         if params.coupling == "pressure":
             coupling_cls = SURFACE_CONDITIONS[params.surface_condition]
+            if params.surface_condition == "interface":
+                coupling_cls = functools.partial(coupling_cls, depth_max=params.interface_depth_max * l0)
         band = consts.re_st * l0
         if scene.wetting is not None:
             line_cls = WETTING_MODELS[scene.wetting.model] or line_cls
