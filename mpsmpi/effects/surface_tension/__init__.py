@@ -122,6 +122,10 @@ TABLES = (
                "docs/journal/convergence.md section 7)"),
         number("curvature_length", None, "CSF `height_fit`: the scene's curvature radius L that sets the fit "
                "radius (e.g. the drop radius); required with `height_fit`", unit="m", gt=0),
+        choice("fit_length", ("scene", "local"), "scene",
+               "CSF `height_fit`: the fit radius from `curvature_length` (`\"scene\"`) or per particle from "
+               "its own curvature, h_i = `fit_scale` (l0 / |kappa_i|^3)^(1/4) clipped to [3 l0, the scene's h] "
+               "(`\"local\"`, a prototype: two fits a step; docs/journal/convergence.md 13)"),
         number("fit_scale", 1.2, "CSF `height_fit`: c of the fit radius h = c l0^(1/(p+2)) L^((p+1)/(p+2)), p = "
                "`fit_degree` (p = 2: c (l0 L^3)^(1/4); at least 3 l0)", gt=0, le=3.0),
         integer("fit_degree", 2, "CSF `height_fit`: degree p of the fitted height polynomial (2D: 2 or 4; 3D: 2)",
@@ -173,7 +177,8 @@ TABLES = (
                   "coupling", "surface_fade", "surface_condition"),
         only_when("coupling", "pressure", "surface_condition"),
         only_when("surface_condition", "interface", "interface_depth_max"),
-        only_when("curvature", "height_fit", "curvature_length", "fit_scale", "fit_degree", "fit_correction"),
+        only_when("curvature", "height_fit", "curvature_length", "fit_length", "fit_scale", "fit_degree",
+                  "fit_correction"),
         _height_fit_needs_its_length,
     ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d), reads=("wetting",)),
     Table("wetting", "wall wetting, a modifier of the surface-tension effect", (

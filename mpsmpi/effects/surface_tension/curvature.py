@@ -179,16 +179,20 @@ class HeightFitCurvature(FittedCurvature):
         self.fit_radius = height_fit_radius(params.fit_scale, l0, params.curvature_length, params.fit_degree,
                                             self.MIN_RADIUS * l0)
         self.degree = params.fit_degree
+        self.scale = params.fit_scale
         self.correction = params.fit_correction
         self.reach = self.fit_radius
 
     def _fit(self, state, normal_all, surface, fit_points):
+        return self._fit_within(state, normal_all, surface, fit_points, np.full(state.n_own, self.fit_radius))
+
+    def _fit_within(self, state, normal_all, surface, fit_points, radius):
+        """The fit of every owned flagged particle i within its radius h_i = ``radius[i]`` (m)."""
         n = state.n_own
         pts = np.asarray(fit_points, np.float64)   # the flags as weights 1 / 0, or the fade weights
         kappa = np.zeros(n)
         nfit = np.zeros((n, state.dim))
         quartic = np.zeros(n)
-        radius = np.full(n, self.fit_radius)
         kmax = 2.0 / self.l0
         height_fit_curvature(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, self.degree, kmax,
                              kappa, nfit, quartic)
@@ -198,6 +202,33 @@ class HeightFitCurvature(FittedCurvature):
             height_fit_correction(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, fitted, quartic,
                                   self.correction == "curvature", kmax, kappa)
         return kappa, nfit
+
+
+class LocalHeightFitCurvature(HeightFitCurvature):
+    """``fit_length = "local"`` (a prototype): the height fit with a radius per
+    particle from its own curvature. A first fit within the scene's radius
+    h_L (``curvature_length`` L, now the largest radius of curvature the fit
+    is sized for) reads kappa_i; the second fits within
+
+        h_i = c l0^(1/(p+2)) |kappa_i|^(-(p+1)/(p+2)),  clipped to [3 l0, h_L]
+
+    (``height_fit_radius`` with L = 1/|kappa_i|: the same balance of lattice
+    noise against truncation bias, at the particle's own curvature). Why: a
+    scene with no single radius (a neck, a retracting rim, a stretched drop's
+    tip) has places curved far more than 1/L, where h_L spans the feature
+    (docs/journal/convergence.md 13). The first pass is within the same step
+    (not the previous step's curvature, which would have to travel with the
+    particles), unsmoothed; the cost is two fits a step."""
+
+    def _fit(self, state, normal_all, surface, fit_points):
+        n = state.n_own
+        cap = np.full(n, self.fit_radius)
+        first, _ = self._fit_within(state, normal_all, surface, fit_points, cap)
+        p = self.degree
+        with np.errstate(divide="ignore"):
+            local = self.scale * self.l0 ** (1.0 / (p + 2)) * np.abs(first) ** (-(p + 1.0) / (p + 2))
+        radius = np.clip(local, self.MIN_RADIUS * self.l0, self.fit_radius)
+        return self._fit_within(state, normal_all, surface, fit_points, radius)
 
 
 class SurfaceCurvature:
@@ -212,13 +243,14 @@ class SurfaceCurvature:
         return est, self.smoother(state, est.points, est.kappa)
 
 
-# (curvature, fit_points) -> estimator; the count estimator has no fit points
+# (curvature, fit_points of "fit" | fit_length of "height_fit") -> estimator; the count estimator has neither
 ESTIMATORS = {("count", None): CountCurvature, ("fit", "all"): FittedCurvature, ("fit", "outer"): OuterFittedCurvature,
-              ("height_fit", None): HeightFitCurvature}
+              ("height_fit", "scene"): HeightFitCurvature, ("height_fit", "local"): LocalHeightFitCurvature}
 
 
 def _estimator_class(params):
-    return ESTIMATORS[(params.curvature, params.fit_points if params.curvature == "fit" else None)]
+    variant = {"fit": params.fit_points, "height_fit": params.fit_length}.get(params.curvature)
+    return ESTIMATORS[(params.curvature, variant)]
 
 
 def needs_calibration(params):
