@@ -14,6 +14,7 @@ options. Capillary time-step limit: dt <= c_cap sqrt(rho l0^3 / (2 pi sigma)).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 from .. import Effect
@@ -51,6 +52,7 @@ class CSFSurfaceTension(Effect):
             coupling_cls = SURFACE_CONDITIONS[params.surface_condition]
             if params.surface_condition == "interface":
                 coupling_cls = INTERFACE_CURVATURES[params.interface_curvature]
+                coupling_cls = functools.partial(coupling_cls, depth_max=params.interface_depth_max * l0)
         band = consts.re_st * l0
         if scene.wetting is not None:
             line_cls = WETTING_MODELS[scene.wetting.model] or line_cls
