@@ -27,6 +27,8 @@ Layout (SI units)::
     /particles/surface   (n,) int8, 1 where the last step's PPE had the particle on the free
                          surface (the memory of ``[surface] beta_leave``; absent in older
                          checkpoints: read as 0)
+    /particles/layer     (n,) m, the strained surface layer's thickness, only when an effect keeps
+                         it (``interface_curvature = "strained_layer"``; absent: not kept)
     /edges               (ranks + 1,) slab edges in use when written (slabs)
     /boxes               (ranks, 2, dim) every rank's box, lo then hi (m; bisection)
 
@@ -101,7 +103,8 @@ class Checkpoint:
     scene_text: str
     scene_data: dict
     decomposition: dict      # the stored decomposition datasets by name ("edges" or "boxes")
-    rows: np.ndarray | None  # (n, Particles.columns(dim)) as Particles.pack, sorted by gid; rank 0 only
+    rows: np.ndarray | None  # (n, Particles.columns(dim, layer_kept)) as Particles.pack, sorted by gid; rank 0 only
+    layer_kept: bool = False  # the rows carry /particles/layer
 
 
 # ---------------------------------------------------------------------------- scene identity
@@ -236,6 +239,8 @@ def write_checkpoint(path, sim, *, frames: int, next_frame: float, last_frame_st
                 g["pressure"] = p.pressure
                 g["normal"] = p.normal
                 g["surface"] = p.surface.astype(np.int8)
+                if p.layer is not None:
+                    g["layer"] = p.layer
                 for name, data in layout.items():
                     f[name] = data
             fd = os.open(tmp, os.O_RDONLY)
@@ -274,14 +279,15 @@ def read_checkpoint(path, comm) -> Checkpoint:
                 g = f["particles"]
                 p = Particles(pos=g["position"][:], vel=g["velocity"][:], pressure=g["pressure"][:],
                               kind=g["kind"][:], gid=g["gid"][:], normal=g["normal"][:],
-                              surface=g["surface"][:] > 0 if "surface" in g else None)
+                              surface=g["surface"][:] > 0 if "surface" in g else None,
+                              layer=g["layer"][:] if "layer" in g else None)
                 meta = dict(step=int(a["step"]), time=float(a["time"]), ranks=int(a["ranks"]), dim=d,
                             n_particles=int(a["n_particles"]), frames=int(a["frames"]),
                             next_frame=float(a["next_frame"]), last_frame_step=int(a["last_frame_step"]),
                             wall_s=float(a["wall_s"]), reason=str(a["reason"]),
                             scene_text=str(a["scene"]), scene_data=json.loads(a["scene_data"]),
                             decomposition={k: np.asarray(f[k][:], float) for k in DECOMPOSITION_DATASETS
-                                           if k in f})
+                                           if k in f}, layer_kept="layer" in g)
         except (OSError, KeyError, ValueError) as e:
             raise CheckpointError(f"{path}: unreadable checkpoint: {e}") from None
         if p.n != meta["n_particles"]:
@@ -308,7 +314,7 @@ def restore(sim, ckpt: Checkpoint) -> None:
     size, d = comm.Get_size(), sim.scene.dim
     if ckpt.n_particles != sim.n_total:
         raise CheckpointError(f"checkpoint holds {ckpt.n_particles} particles, the scene makes {sim.n_total}")
-    rows = ckpt.rows if comm.Get_rank() == 0 else np.zeros((0, Particles.columns(d)))
+    rows = ckpt.rows if comm.Get_rank() == 0 else np.zeros((0, Particles.columns(d, ckpt.layer_kept)))
     layout = sim.decomposition
     # every rank takes the same branch: ckpt is the same everywhere (broadcast by read_checkpoint)
     if not (ckpt.ranks == size and layout.load(ckpt.decomposition)):

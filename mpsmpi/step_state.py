@@ -18,7 +18,7 @@ class StepState:
 
     __slots__ = ("n_own", "dim", "pos", "vel", "pressure", "kind", "gid", "normal", "plan", "reducer", "dt", "ctx",
                  "fluid_owned", "fluid_rows", "ptr", "idx", "ptr_pnd", "idx_pnd", "ptr_lap", "idx_lap", "pnd_n",
-                 "surface_n", "pnd", "surface", "was_surface", "surface_pressure_set", "wetting_band", "diag_sum")
+                 "surface_n", "pnd", "surface", "was_surface", "layer", "surface_pressure_set", "wetting_band", "diag_sum")
 
     def __init__(self, parts: Particles, halo: Particles, plan: HaloPlan, dt, ctx, reducer: Reducer | None = None):
         self.n_own = parts.n
@@ -45,6 +45,7 @@ class StepState:
         self.pnd = None              # PND at r* (owned): the PPE's, set before the surface pressures
         self.surface = None          # free-surface flags at r* (owned): the PPE's Dirichlet set
         self.was_surface = parts.surface   # the PPE's flags of the last step (owned): the surface test's memory
+        self.layer = parts.layer           # the strained surface layer's thickness (owned, m; None: not kept)
         self.surface_pressure_set = False  # some rank set a surface pressure (the same on every rank)
         self.wetting_band = None     # wall-band weight psi of the contact line (owned), for its friction
         self.diag_sum: dict[str, float] = {}   # per-rank contributions to diagnostics summed over the ranks

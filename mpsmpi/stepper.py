@@ -330,7 +330,8 @@ class Simulation:
         """The owned rows become the particles of this rank; the clock advances."""
         n = st.n_own
         self.parts = Particles(st.pos[:n].copy(), st.vel[:n].copy(), st.pressure[:n].copy(),
-                               st.kind[:n].copy(), st.gid[:n].copy(), st.normal[:n].copy(), st.surface.copy())
+                               st.kind[:n].copy(), st.gid[:n].copy(), st.normal[:n].copy(), st.surface.copy(),
+                               None if st.layer is None else st.layer.copy())
         self.t += st.dt
         self.step_no += 1
 

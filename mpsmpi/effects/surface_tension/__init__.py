@@ -81,6 +81,11 @@ def _parallel_curve_in_2d(scene):
     st = scene.surface_tension
     if st.model == "csf" and st.interface_curvature == "parallel" and scene.dim != 2:
         return "interface_curvature", "'parallel' is 2D only (the 3D estimators give no principal curvatures)"
+    if st.model == "csf" and st.interface_curvature == "strained_layer":
+        if scene.dim != 2:
+            return "interface_curvature", "'strained_layer' is 2D only (a prototype)"
+        if st.curvature != "height_fit":
+            return "interface_curvature", "'strained_layer' moves the points of curvature = 'height_fit' only"
     return None
 
 
@@ -161,11 +166,12 @@ TABLES = (
                "CSF pressure coupling: hold P = sigma kappa at the surface particle (`\"particle\"`) or at the "
                "interface l0/2 beyond its column, extrapolated with the previous step's pressure gradient "
                "(`\"interface\"`, a prototype; docs/journal/convergence.md 7.5)"),
-        choice("interface_curvature", ("fit", "parallel"), "fit",
+        choice("interface_curvature", ("fit", "parallel", "strained_layer"), "fit",
                "CSF `surface_condition = \"interface\"`: the jump's curvature, that of the curve fitted to the "
                "particle centres (`\"fit\"`) or of its parallel curve at the interface l0/2 beyond them, "
                "kappa / (1 + kappa l0/2) (`\"parallel\"`, 2D, a measured prototype, not adopted: it overshoots, mode 3 +4.4 %; "
-               "docs/journal/convergence.md 15)"),
+               "`\"strained_layer\"`: the height fit through the interface points x + d n of a per-particle layer "
+               "d strained with the flow, 2D, a prototype; docs/journal/convergence.md 15)"),
         number("rs", 3.1, "potential: cut-off radius", unit="l0", ge=1.5, le=6.0),
         choice("scaling", ("plain", "ishii"), "plain",
                "potential: `\"plain\"` (calibrated pair force) or `\"ishii\"` (the study's eq. 14, kept to "

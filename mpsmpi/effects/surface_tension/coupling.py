@@ -44,6 +44,9 @@ class PressureJump:
     def accelerate(self, state, acc):
         pass
 
+    def correct(self, state):
+        """After the pressure correction: nothing (a coupling that keeps state advances it here)."""
+
     def surface_pressure(self, state, surface, out):
         """P_i = sigma kappa_i (Pa) on the owned free-surface fluid particles."""
         n = state.n_own
@@ -112,13 +115,19 @@ class InterfacePressureJump(PressureJump):
         n, ctx = state.n_own, state.ctx
         sel = np.zeros(n, np.bool_)
         sel[rows] = True
-        depth = np.zeros(n)
-        interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
-                        depth)
+        depth = self._depth(state, sel, normal)
         grad = np.zeros((n, state.dim))
         corrected_gradient_rows(rows, state.pos, state.kind, state.ptr_pnd, state.idx_pnd, state.pressure,
                                 ctx.re_pnd, state.dim / ctx.n0, MASK_FLUID_WALL, CORRECTED_DET_FLOOR, grad)
         out[rows] -= depth[rows] * np.einsum("ij,ij->i", normal[rows], grad[rows])
+
+
+    def _depth(self, state, sel, normal):
+        """delta_i (m) of the owned ``sel`` rows: l0/2 beyond the top of the particle's column."""
+        depth = np.zeros(state.n_own)
+        interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
+                        depth)
+        return depth
 
 
 class BodyForce:
@@ -144,6 +153,9 @@ class BodyForce:
         state.diag_sum["surface_energy"] = float(self.sigma * (self.l0 ** state.dim * est.kernel["delta"][sel]).sum())
 
     def surface_pressure(self, state, surface, out):
+        pass
+
+    def correct(self, state):
         pass
 
 

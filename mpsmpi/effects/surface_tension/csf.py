@@ -75,4 +75,5 @@ class CSFSurfaceTension(Effect):
         self.coupling.surface_pressure(state, surface, out)
 
     def correct(self, state):
+        self.coupling.correct(state)
         self.contact_line.correct(state)

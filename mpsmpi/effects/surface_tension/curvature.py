@@ -181,21 +181,25 @@ class HeightFitCurvature(FittedCurvature):
         self.degree = params.fit_degree
         self.correction = params.fit_correction
         self.reach = self.fit_radius
+        # (state, normal_all) -> the fit's points (n_local, d), m; None: the particle centres.
+        # Set by a coupling that reads the curvature on another curve (interface_curvature.py)
+        self.fit_positions = None
 
     def _fit(self, state, normal_all, surface, fit_points):
         n = state.n_own
+        pos = state.pos if self.fit_positions is None else self.fit_positions(state, normal_all)
         pts = np.asarray(fit_points, np.float64)   # the flags as weights 1 / 0, or the fade weights
         kappa = np.zeros(n)
         nfit = np.zeros((n, state.dim))
         quartic = np.zeros(n)
         radius = np.full(n, self.fit_radius)
         kmax = 2.0 / self.l0
-        height_fit_curvature(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, self.degree, kmax,
+        height_fit_curvature(pos, state.ptr, state.idx, normal_all, surface, pts, radius, self.degree, kmax,
                              kappa, nfit, quartic)
         if self.correction != "none" and self.degree == 2:
             fitted = state.halo_values(kappa) if self.correction == "curvature" else kappa
             kappa = np.zeros(n)
-            height_fit_correction(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, fitted, quartic,
+            height_fit_correction(pos, state.ptr, state.idx, normal_all, surface, pts, radius, fitted, quartic,
                                   self.correction == "curvature", kmax, kappa)
         return kappa, nfit
 

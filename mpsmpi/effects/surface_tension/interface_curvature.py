@@ -1,7 +1,8 @@
 """The jump held at the interface with the interface's own curvature: the
 parallel curve of the fitted particle curve (``surface_tension.interface_curvature
-= "parallel"``, with ``surface_condition = "interface"``; 2D; a prototype,
-docs/journal/convergence.md section 15).
+= "parallel"``) or the curve through the interface of a strained surface layer
+(``"strained_layer"``); with ``surface_condition = "interface"``; 2D;
+prototypes, docs/journal/convergence.md section 15.
 
 The curvature estimators fit the particle centres, so they read the curvature
 kappa_c of the curve through the surface particles, while the interface
@@ -21,12 +22,31 @@ What it assumes: that the interface is the rigid offset of the particle curve.
 On the moving drop it is not (section 15: the surface layer strains with the
 flow, so the fluid's interface moves by the displacement extrapolated from the
 centres, (R/R_c)^(n-1) of theirs for a mode n); that is why it stays opt-in.
+
+The strained layer (``StrainedLayerInterfacePressureJump``): each free-surface
+particle i carries the thickness d_i (m) of the fluid layer between it and the
+interface (``Particles.layer``), started at l0/2 and strained by the flow as
+an incompressible film: its thickness changes by the normal strain rate,
+which by div u = 0 is minus the surface divergence,
+
+    d(d_i)/dt = d_i n.(grad u).n = -d_i div_s u,
+    div_s u = tr(grad u) - n.(grad u).n                           (1/s)
+
+(the surface divergence (I - n n) : grad u, which holds the kappa u_n term;
+e.g. Scriven 1960, Chem. Eng. Sci. 12, 98), advanced exactly for a frozen
+rate, d <- d exp(-dt div_s u). The height fit then runs through the points
+x_j + d_j n_j instead of the centres, and the interface condition's depth is
+the column top plus d_i instead of plus l0/2. A particle that leaves the
+surface drops its layer (back to l0/2), so one that joins starts at l0/2.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .coupling import InterfacePressureJump
+from ...kernels import FLUID, MASK_FLUID_WALL
+from ...kernels.corrected_gradient import corrected_gradient_rows
+from ...kernels.interface_depth import interface_depth
+from .coupling import CORRECTED_DET_FLOOR, InterfacePressureJump
 
 
 def parallel_curve_curvature(kappa, offset):
@@ -49,5 +69,80 @@ class ParallelInterfacePressureJump(InterfacePressureJump):
         super()._to_the_particle(state, rows, normal, out)
 
 
+def surface_divergence(grad_u, normal):
+    """div_s u = tr(G) - n.G.n (1/s) per row, G[i, a, b] = du_a/dx_b (1/s), ``normal`` unit (rows, d)."""
+    return np.trace(grad_u, axis1=1, axis2=2) - np.einsum("ia,iab,ib->i", normal, grad_u, normal)
+
+
+def velocity_gradient_rows(state, rows, vel_all):
+    """G[i, a, b] = du_a/dx_b (1/s) of the owned ``rows`` by the corrected gradient (exact for a linear u;
+    ``kernels.corrected_gradient``), the one the interface condition takes for the pressure."""
+    n, d, ctx = state.n_own, state.dim, state.ctx
+    grad_u = np.zeros((n, d, d))
+    g = np.zeros((n, d))
+    for a in range(d):
+        corrected_gradient_rows(rows, state.pos, state.kind, state.ptr_pnd, state.idx_pnd,
+                                np.ascontiguousarray(vel_all[:, a]), ctx.re_pnd, d / ctx.n0, MASK_FLUID_WALL,
+                                CORRECTED_DET_FLOOR, g)
+        grad_u[:, a, :] = g
+    return grad_u
+
+
+class StrainedLayerInterfacePressureJump(InterfacePressureJump):
+    """``InterfacePressureJump`` with the jump read on the interface of the strained surface layer: the
+    height fit through x_j + d_j n_j, the depth column top + d_i, d_i carried and strained with the flow
+    (the module's docstring)."""
+
+    def __init__(self, curvature, contact_line, sigma, rho, l0, surface_gradient):
+        super().__init__(curvature, contact_line, sigma, rho, l0, surface_gradient)
+        # the scene check keeps this to the height fit, whose points the hook moves
+        curvature.estimator.fit_positions = self._interface_points
+        self._normal = None     # the fit's normals of this step's surface rows (owned), for the strain
+
+    def _started(self, state):
+        """The owned layer thicknesses (m); at the first step (not kept yet) l0/2 everywhere."""
+        if state.layer is None:
+            state.layer = np.full(state.n_own, 0.5 * self.l0)
+        return state.layer
+
+    def _interface_points(self, state, normal_all):
+        # normal_all is the colour normal of the flagged particles, 0 elsewhere: only they move
+        layer = state.halo_values(self._started(state))
+        return state.pos + layer[:, None] * normal_all
+
+    def _to_the_particle(self, state, rows, normal, out):
+        self._normal = normal
+        super()._to_the_particle(state, rows, normal, out)
+
+    def _depth(self, state, sel, normal):
+        depth = np.zeros(state.n_own)
+        interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.0, 0.85 * self.l0, depth)
+        return depth + np.where(sel, self._started(state), 0.0)
+
+    def correct(self, state):
+        """d_i <- d_i exp(-dt div_s u^{n+1}) on this step's surface fluid particles (after the pressure
+        correction); the others back to l0/2. Records the joins and leaves of the surface."""
+        n = state.n_own
+        layer = self._started(state)
+        fluid = state.fluid_owned
+        surf = state.surface & fluid
+        was = np.asarray(state.was_surface[:n], bool) & fluid
+        layer[~surf] = 0.5 * self.l0
+        rows = np.flatnonzero(surf)
+        vel_all = state.halo_values(np.ascontiguousarray(state.vel[:n]))
+        normal = self._normal if self._normal is not None else np.zeros((n, state.dim))
+        unit = np.einsum("ij,ij->i", normal[rows], normal[rows]) > 0.5
+        rows = rows[unit]
+        div_s = surface_divergence(velocity_gradient_rows(state, rows, vel_all)[rows], normal[rows])
+        layer[rows] *= np.exp(-state.dt * div_s)
+        state.diag_sum["layer_joins"] = float((surf & ~was).sum())
+        state.diag_sum["layer_leaves"] = float((was & ~surf).sum())
+        state.diag_sum["layer_rows"] = float(len(rows))
+        state.diag_sum["layer_sum"] = float(layer[rows].sum())
+        state.diag_sum["layer_sq_sum"] = float((layer[rows] ** 2).sum())
+        self._normal = None
+
+
 # scene.surface_tension.interface_curvature -> the interface coupling's class
-INTERFACE_CURVATURES = {"fit": InterfacePressureJump, "parallel": ParallelInterfacePressureJump}
+INTERFACE_CURVATURES = {"fit": InterfacePressureJump, "parallel": ParallelInterfacePressureJump,
+                        "strained_layer": StrainedLayerInterfacePressureJump}
