@@ -34,6 +34,8 @@ from .stepper import DivergenceError, Simulation
 UNITS = {"dt": "s", "ppe_iterations": "1", "ppe_residual": "1", "kinetic_energy": "J/m^(3-d)", "n_fluid": "1",
          "n_surface": "1", "pnd_interior_mean": "1", "max_speed": "m/s", "collisions": "1", "shifted_distance": "m",
          "ppe_detached": "1",
+         # the strained surface layer (surface_tension.interface_curvature = "strained_layer")
+         "layer_joins": "1", "layer_leaves": "1", "layer_rows": "1", "layer_sum": "m", "layer_sq_sum": "m^2",
          "x_max": "m", "x_min": "m", "y_max": "m", "y_min": "m", "z_max": "m", "z_min": "m",
          "wall_s": "s", "surface_energy": "J/m^(3-d)", "centroid_x": "m", "centroid_y": "m", "centroid_z": "m",
          "inertia_xx": "m^2", "inertia_yy": "m^2", "inertia_zz": "m^2", "deformation": "1",
