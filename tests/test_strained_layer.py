@@ -164,3 +164,28 @@ def test_a_checkpoint_keeps_the_layer_only_when_kept(tmp_path):
         after = sim.parts.sorted_by_gid()
         assert np.array_equal(after.gid, before.gid)
         assert (after.layer is None if layer is None else np.array_equal(after.layer, before.layer))
+
+
+@pytest.mark.mpi(min_size=2)
+def test_the_layer_of_2_ranks_restores_on_2(mpi_tmp_path):
+    """Kept over 2 ranks (halo, migration), checkpointed and restored onto 2 (an empty-rows rank packs the
+    layer's width too): every particle has its layer back."""
+    from mpi4py import MPI
+
+    from mpsmpi.checkpoint import read_checkpoint, restore, write_checkpoint
+    comm = MPI.COMM_WORLD
+    sim = Simulation(load_scene("jobs/droplet_mode2.toml", LAYER), comm)
+    for _ in range(5):
+        sim.step()
+    assert sim.parts.layer is not None
+    path = str(mpi_tmp_path / "layer.ckpt.h5")
+    write_checkpoint(path, sim, frames=0, next_frame=0.0, last_frame_step=0, wall_s=0.0)
+    mine = dict(zip(sim.parts.gid.tolist(), sim.parts.layer.tolist()))
+    every = {k: v for part in comm.allgather(mine) for k, v in part.items()}
+    ck = read_checkpoint(path, comm)
+    assert ck.layer_kept
+    restore(sim, ck)
+    assert all(every[g] == v for g, v in zip(sim.parts.gid.tolist(), sim.parts.layer.tolist()))
+    assert comm.allreduce(sim.parts.n) == len(every)
+    sim.step()        # and it steps on
+    sim.ppe.destroy()
