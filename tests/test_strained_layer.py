@@ -1,11 +1,11 @@
 """The strained surface layer (surface_tension.interface_curvature = "strained_layer"): its thickness
-d_i carried on the surface particles and strained as d <- d exp(-dt div_s u), and the height fit read
+d_i carried on the surface particles and strained as d <- d exp(dt n.(grad u).n), and the height fit read
 through the interface points x_j + d_j n_j. docs/journal/convergence.md section 15."""
 import numpy as np
 import pytest
 
 from mpsmpi.effects.surface_tension.interface_curvature import (StrainedLayerInterfacePressureJump,
-                                                                  surface_divergence)
+                                                                  normal_strain_rate)
 from mpsmpi.kernels import FLUID
 from mpsmpi.kernels.neighbours import build_neighbour_list
 from mpsmpi.kernels.operators import number_density
@@ -79,9 +79,9 @@ def test_the_fit_through_the_static_layer_is_the_parallel_curve():
 
 @pytest.mark.parametrize("field", ["dilation", "strain"])
 def test_the_layer_follows_a_prescribed_uniform_strain(field):
-    # a linear velocity u = G x: the corrected gradient reads G exactly, so d = (l0/2) exp(-t div_s u)
-    # with div_s u = tr G - n.G.n on the particle's normal; for the pure strain G = a diag(1, -1) it is
-    # -a cos(2 phi), the mode-2 layer thickening at the bulges
+    # a linear velocity u = G x: the corrected gradient reads G exactly, so d = (l0/2) exp(t n.G.n) on the
+    # particle's normal; for the pure strain G = a diag(1, -1) it is a cos(2 phi) (= -div_s u, div u = 0),
+    # the mode-2 layer thickening at the bulges; a dilation a I (not a fluid's) stretches every normal by a
     a = 40.0      # 1/s
     G = a * (np.eye(2) if field == "dilation" else np.diag([1.0, -1.0]))
     pos = lattice_disc(1.0e-3, L0, (0.0, 0.0))
@@ -92,12 +92,12 @@ def test_the_layer_follows_a_prescribed_uniform_strain(field):
     rows = np.flatnonzero(st.surface)
     eff.surface_pressure(st, st.surface, np.zeros(st.n_own))
     normal = eff.coupling._normal[rows]
-    div_s = surface_divergence(np.broadcast_to(G, (len(rows), 2, 2)), normal)
-    expected = 0.5 * L0 * np.exp(-steps * st.dt * div_s)
+    rate = normal_strain_rate(np.broadcast_to(G, (len(rows), 2, 2)), normal)
+    expected = 0.5 * L0 * np.exp(steps * st.dt * rate)
     assert np.allclose(st.layer[rows], expected, rtol=1e-9)
     assert np.all(st.layer[~st.surface] == 0.5 * L0)
-    if field == "dilation":       # div_s u = a on every normal: d/(l0/2) = exp(-a t) = 0.992
-        assert np.allclose(st.layer[rows], 0.5 * L0 * np.exp(-a * steps * st.dt), rtol=1e-9)
+    if field == "dilation":       # n.G.n = a on every normal: d/(l0/2) = exp(a t) = 1.008
+        assert np.allclose(st.layer[rows], 0.5 * L0 * np.exp(a * steps * st.dt), rtol=1e-9)
     else:                         # thicker where the strain stretches the drop (|x| > |y|)
         phi = np.arctan2(pos[rows, 1], pos[rows, 0])
         c = np.corrcoef(st.layer[rows], np.cos(2 * phi))[0, 1]

@@ -25,16 +25,19 @@ centres, (R/R_c)^(n-1) of theirs for a mode n); that is why it stays opt-in.
 
 The strained layer (``StrainedLayerInterfacePressureJump``): each free-surface
 particle i carries the thickness d_i (m) of the fluid layer between it and the
-interface (``Particles.layer``), started at l0/2 and strained by the flow as
-an incompressible film: its thickness changes by the normal strain rate,
-which by div u = 0 is minus the surface divergence,
+interface (``Particles.layer``), started at l0/2 and strained by the flow:
+the interface moves with the normal velocity extrapolated across the layer,
+u_n(x + d n) - u_n(x) = d n.(grad u).n to first order, so
 
-    d(d_i)/dt = d_i n.(grad u).n = -d_i div_s u,
-    div_s u = tr(grad u) - n.(grad u).n                           (1/s)
+    d(d_i)/dt = d_i n.(grad u).n                                  (1/s times m)
 
-(the surface divergence (I - n n) : grad u, which holds the kappa u_n term;
-e.g. Scriven 1960, Chem. Eng. Sci. 12, 98), advanced exactly for a frozen
-rate, d <- d exp(-dt div_s u). The height fit then runs through the points
+advanced exactly for a frozen rate, d <- d exp(dt n.(grad u).n). In the
+continuum, div u = 0 makes the normal strain rate minus the surface
+divergence (I - n n) : grad u (which holds the kappa u_n term; e.g. Scriven
+1960, Chem. Eng. Sci. 12, 98); the discrete divergence of the one-sided
+surface rows is not zero, and the -div_s form measured 80 % of the layer's
+mode (docs/journal/convergence.md 15.5), so the normal rate is read directly.
+The height fit then runs through the points
 x_j + d_j n_j instead of the centres, and the interface condition's depth is
 the column top plus d_i instead of plus l0/2. A particle that leaves the
 surface drops its layer (back to l0/2), so one that joins starts at l0/2.
@@ -69,9 +72,9 @@ class ParallelInterfacePressureJump(InterfacePressureJump):
         super()._to_the_particle(state, rows, normal, out)
 
 
-def surface_divergence(grad_u, normal):
-    """div_s u = tr(G) - n.G.n (1/s) per row, G[i, a, b] = du_a/dx_b (1/s), ``normal`` unit (rows, d)."""
-    return np.trace(grad_u, axis1=1, axis2=2) - np.einsum("ia,iab,ib->i", normal, grad_u, normal)
+def normal_strain_rate(grad_u, normal):
+    """n.G.n (1/s) per row, G[i, a, b] = du_a/dx_b (1/s), ``normal`` unit (rows, d)."""
+    return np.einsum("ia,iab,ib->i", normal, grad_u, normal)
 
 
 def velocity_gradient_rows(state, rows, vel_all):
@@ -120,7 +123,7 @@ class StrainedLayerInterfacePressureJump(InterfacePressureJump):
         return depth + np.where(sel, self._started(state), 0.0)
 
     def correct(self, state):
-        """d_i <- d_i exp(-dt div_s u^{n+1}) on this step's surface fluid particles (after the pressure
+        """d_i <- d_i exp(dt n.(grad u^{n+1}).n) on this step's surface fluid particles (after the pressure
         correction); the others back to l0/2. Records the joins and leaves of the surface."""
         n = state.n_own
         layer = self._started(state)
@@ -133,8 +136,8 @@ class StrainedLayerInterfacePressureJump(InterfacePressureJump):
         normal = self._normal if self._normal is not None else np.zeros((n, state.dim))
         unit = np.einsum("ij,ij->i", normal[rows], normal[rows]) > 0.5
         rows = rows[unit]
-        div_s = surface_divergence(velocity_gradient_rows(state, rows, vel_all)[rows], normal[rows])
-        layer[rows] *= np.exp(-state.dt * div_s)
+        rate = normal_strain_rate(velocity_gradient_rows(state, rows, vel_all)[rows], normal[rows])
+        layer[rows] *= np.exp(state.dt * rate)
         state.diag_sum["layer_joins"] = float((surf & ~was).sum())
         state.diag_sum["layer_leaves"] = float((was & ~surf).sum())
         state.diag_sum["layer_rows"] = float(len(rows))
