@@ -182,6 +182,9 @@ class HeightFitCurvature(FittedCurvature):
         self.scale = params.fit_scale
         self.correction = params.fit_correction
         self.reach = self.fit_radius
+        # (state, normal_all) -> the fit's points (n_local, d), m; None: the particle centres.
+        # Set by a coupling that reads the curvature on another curve (interface_curvature.py)
+        self.fit_positions = None
 
     def _fit(self, state, normal_all, surface, fit_points):
         return self._fit_within(state, normal_all, surface, fit_points, np.full(state.n_own, self.fit_radius))
@@ -189,17 +192,18 @@ class HeightFitCurvature(FittedCurvature):
     def _fit_within(self, state, normal_all, surface, fit_points, radius):
         """The fit of every owned flagged particle i within its radius h_i = ``radius[i]`` (m)."""
         n = state.n_own
+        pos = state.pos if self.fit_positions is None else self.fit_positions(state, normal_all)
         pts = np.asarray(fit_points, np.float64)   # the flags as weights 1 / 0, or the fade weights
         kappa = np.zeros(n)
         nfit = np.zeros((n, state.dim))
         quartic = np.zeros(n)
         kmax = 2.0 / self.l0
-        height_fit_curvature(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, self.degree, kmax,
+        height_fit_curvature(pos, state.ptr, state.idx, normal_all, surface, pts, radius, self.degree, kmax,
                              kappa, nfit, quartic)
         if self.correction != "none" and self.degree == 2:
             fitted = state.halo_values(kappa) if self.correction == "curvature" else kappa
             kappa = np.zeros(n)
-            height_fit_correction(state.pos, state.ptr, state.idx, normal_all, surface, pts, radius, fitted, quartic,
+            height_fit_correction(pos, state.ptr, state.idx, normal_all, surface, pts, radius, fitted, quartic,
                                   self.correction == "curvature", kmax, kappa)
         return kappa, nfit
 
