@@ -110,7 +110,7 @@ class InterfacePressureJump(PressureJump):
     normal crosses a gap or a neck into more fluid (the crevice of two drops
     that have just touched) delta_i reads up to the reach (7.7 l0 on the
     merging pair), and the extrapolation over it, with the steep pressure
-    there, diverged within 8 steps (docs/journal/convergence.md 13).
+    there, ran away within 8 steps (43 m/s; docs/journal/convergence.md 13.1).
     """
 
     def __init__(self, curvature, contact_line, sigma, rho, l0, surface_gradient, depth_max=0.0):
