@@ -8,13 +8,16 @@ its one-period running mean after period 1 to stay <= 1e-3. P of a drop
 grows either because its area A grows (P ~ 2 sqrt(pi A) for a fixed shape)
 or because its outline gets longer at fixed area (roughness, or a shape
 change). So per frame: KE, P, the area A_c enclosed by the same level line
-(cells with c > 0.5), the second-moment area 4 pi sqrt(det I) (I the fluid
-particles' central second moments times l0^2-free, exact for an ellipse of
-uniform particles) and the shape factor P / (2 sqrt(pi A_c)) (1 for a
-circle); and the outline's radius r(theta) along 256 rays from the centroid,
-whose Fourier modes above 6 are the roughness (their amplitude, rms, in l0).
-Printed: each quantity's one-period mean at the record's first window and
-its largest relative growth from there (the record's own measure).
+(cells with c > 0.5), the second-moment area A_2 = 4 pi sqrt(det I) (I the
+particles' mean central second-moment tensor, m^2: for particles filling an
+ellipse of semi-axes a, b uniformly I = diag(a^2, b^2) / 4, so A_2 = pi a b)
+and the shape factor P / (2 sqrt(pi A_c)) (1 for a circle); and the
+outline's radius r(theta) along 256 rays from the centroid, whose Fourier
+modes above 6 are the roughness (their amplitude, rms, in l0) and whose
+mode-2 amplitude over the mean radius is the deformation.
+Printed: each quantity's one-period mean at the record's first window, its
+largest relative growth from there (the record's own measure) and the last
+window's mean against the first (relative).
 """
 from __future__ import annotations
 
@@ -60,11 +63,16 @@ def outline_radius(c, h, lo, centre, n_rays=256, level=0.5):
 
 
 def frame_parts(pos, vel, l0, rho, sigma):
+    """The parts of one 2D frame's energy (module docstring): KE and SE = sigma P (J/m), P (m), A_c and
+    A_2 (m^2), the shape factor, the roughness (l0), the mode-2 amplitude (relative) and the outline's
+    mean radius r_mean (m). ``pos``, ``vel`` (m, m/s) of every particle; rows with a non-finite
+    position (lost particles) are left out of the outline and the areas."""
     from mpsmpi.harness.stress import COLOUR_SPACING, COLOUR_WIDTH, colour_field, contour_length
 
     pos = pos[np.isfinite(pos).all(axis=1)]
     c, h = colour_field(pos, l0)
     s = COLOUR_WIDTH * l0
+    # colour_field does not return its grid's origin: this is its own pad, 4 s + h, below the particles
     lo = pos.min(axis=0) - (4.0 * s + COLOUR_SPACING * l0)
     P = contour_length(c, 0.5, h)
     A_c = float((c > 0.5).sum()) * h * h
