@@ -131,8 +131,9 @@ TABLES = (
                "radius (e.g. the drop radius); required with `height_fit`", unit="m", gt=0),
         choice("fit_length", ("scene", "local"), "scene",
                "CSF `height_fit`: the fit radius from `curvature_length` (`\"scene\"`) or per particle from "
-               "its own curvature, h_i = `fit_scale` (l0 / |kappa_i|^3)^(1/4) clipped to [3 l0, the scene's h] "
-               "(`\"local\"`, a prototype: two fits a step; docs/journal/convergence.md 13)"),
+               "its own curvature, h_i = `fit_scale` l0^(1/(p+2)) |kappa_i|^(-(p+1)/(p+2)) (p = `fit_degree`; "
+               "p = 2: `fit_scale` (l0 / |kappa_i|^3)^(1/4)) clipped to [3 l0, the scene's h] (`\"local\"`, a "
+               "prototype: two fits a step; docs/journal/convergence.md 13)"),
         number("fit_scale", 1.2, "CSF `height_fit`: c of the fit radius h = c l0^(1/(p+2)) L^((p+1)/(p+2)), p = "
                "`fit_degree` (p = 2: c (l0 L^3)^(1/4); at least 3 l0)", gt=0, le=3.0),
         integer("fit_degree", 2, "CSF `height_fit`: degree p of the fitted height polynomial (2D: 2 or 4; 3D: 2)",
