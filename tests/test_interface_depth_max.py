@@ -13,12 +13,14 @@ SCENE = "jobs/merging_drops.toml"
 def _max_speed(tmp_path, depth_max, steps=12):
     """Largest fluid speed (m/s) over ``steps`` steps of the touching pair with the given depth limit."""
     from mpsmpi.output import open_frames
+    from mpsmpi.pressure_poisson import PPESolveError
     from mpsmpi.runner import run
+    from mpsmpi.stepper import DivergenceError
 
     sc = load_scene(SCENE, {"surface_tension.interface_depth_max": depth_max, "output.every": 1.0e-9})
     try:
         _, path = run(sc, tmp_path / f"pair_{depth_max}.h5", MPI.COMM_SELF, progress=False, max_steps=steps)
-    except Exception:       # a diverged run (the unlimited depth): its last good frame is kept
+    except (DivergenceError, PPESolveError):   # a diverged run (the unlimited depth): its last good frame is kept
         path = next(tmp_path.glob(f"pair_{depth_max}.h5*"))
     v = open_frames(path).velocity.values
     return float(np.nanmax(np.linalg.norm(v, axis=-1)))
