@@ -117,7 +117,7 @@ def main(argv=None):
         from analysis.viscous_cylinder import viscous_cylinder_mode
 
         n = int(np.isfinite(pos[0]).all(axis=1).sum())
-        R_A = sc.l0 * math.sqrt(n / math.pi)      # the record's area radius (harness.drops.reference_radius)
+        R_A = sc.l0 * math.sqrt(n / math.pi)      # harness.drops.area_radius, from the frames (an npz too)
         T = viscous_cylinder_mode(sc.surface_tension.sigma, sc.material.density, R_A, sc.viscosity.nu, 2)[1]
     rows = [frame_parts(pos[k], vel[k], sc.l0, sc.material.density, sc.surface_tension.sigma)
             for k in range(len(t))]
