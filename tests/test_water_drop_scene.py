@@ -39,7 +39,7 @@ def _run(over, steps):
 
 def test_hysteresis_and_collision_do_not_act_on_the_start():
     """40 steps at R/l0 = 10: with and without the two keys the same to the bit (no pair
-    within 0.75 l0 approaches, no surface particle's n passes beta n0); at 0.95 l0 the
+    within 0.75 l0 approaches, no surface particle's n passes beta n0); at 1.0 l0 the
     collision acts on the lattice's own neighbours at l0 (the test can fail)."""
     coarse = {"l0": 1.0e-4, "surface_tension.curvature_length": 1.0e-3}
     p1, v1, d1 = _run(coarse, 40)
