@@ -9,7 +9,9 @@ Per step (SPEC.md, "Semi-implicit step"; Koshizuka & Oka 1996):
 2. explicit:  u* = u + dt sum_effects a_e(r^n),  r* = r + dt u*   (fluid only);
 3. PND n* at r*; free surface where n* < beta n0 (optionally with the
    neighbour-count test, and with ``[surface] beta_leave`` a hysteresis on
-   the last step's flags: mpsmpi/free_surface.py); PPE over non-surface
+   the last step's flags: mpsmpi/free_surface.py; an effect's
+   ``extend_surface(state, surface)`` may add particles, e.g. the contact
+   line's with ``[wetting] line_particle``); PPE over non-surface
    fluid and wall particles;
 4. u^{n+1} = u* - dt/rho <grad P>  (min-pressure shift; where an effect set
    surface pressures, that effect's ``pressure_gradient(state, surface,
@@ -131,6 +133,9 @@ class Simulation:
         # an effect that sets surface pressures may say how their gradient is taken
         hooks = [h for h in (getattr(e, "pressure_gradient", None) for e in self.effects) if h is not None]
         self.surface_pressure_gradient = hooks[0] if hooks else None
+        # effects that add particles to the PPE's free-surface set (the contact line's, [wetting] line_particle)
+        self.surface_extensions = [h for h in (getattr(e, "extend_surface", None) for e in self.effects)
+                                   if h is not None]
         self.surface_test = surface_test(scene.surface, self.ctx.n0, self.ctx.count0)   # [surface]
         self.pressure_model = pressure_model(self)   # [pressure] model: solve(st) and correct(st)
         self.diag: dict[str, float] = {}
@@ -301,6 +306,8 @@ class Simulation:
         st.pnd = np.zeros(st.n_own)
         number_density(st.pos, st.kind, st.ptr_pnd, st.idx_pnd, self.ctx.re_pnd, MASK_ALL, st.pnd)
         st.surface = self._surface_flags(st, st.pnd)
+        for extend in self.surface_extensions:
+            st.surface = extend(st, st.surface)
 
     def _pressure_stage(self, st):
         """P^{n+1} on the owned rows and their halo copies; returns (CG iterations, residual)."""

@@ -97,6 +97,13 @@ def _gnbc_needs_the_pressure_coupling(scene):
     return None
 
 
+def _kept_line_particle_needs_the_pressure_coupling(scene):
+    st = scene.surface_tension
+    if scene.wetting.line_particle != "flag" and (st is None or st.model != "csf" or st.coupling != "pressure"):
+        return "line_particle", "applies to the CSF surface tension with coupling = 'pressure' only"
+    return None
+
+
 def _wetting_needs_a_wall(scene):
     return None if scene.walls else ("", "needs at least one [[wall]] to wet")
 
@@ -186,8 +193,15 @@ TABLES = (
         number("line_friction", 0.0, "Blake's contact-line friction zeta: a drag on the moving contact line only, "
                                      "so the equilibrium angle does not depend on it (the CSF pressure coupling; "
                                      "the potential model ignores it)", unit="Pa s", ge=0),
+        choice("line_particle", ("flag", "outermost"), "flag",
+               "the contact line's particle in the PPE's free-surface set and the Young band: `\"flag\"` (only "
+               "while its own n < beta n0) or `\"outermost\"` (also every fluid particle of a wall's first layer "
+               "with no fluid beyond it along the wall, whatever its n: the line particle sunk into the wall "
+               "lattice's pocket reads n ~ n0 before every slip; CSF pressure coupling; "
+               "docs/journal/contact_line.md section 9)"),
     ), checks=(only_when("model", "gnbc", "slip_length", "slip_band"),),
-        scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling)),
+        scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling,
+                      _kept_line_particle_needs_the_pressure_coupling)),
 )
 # ---------------------------------------------------------------------------- end of the scene tables
 

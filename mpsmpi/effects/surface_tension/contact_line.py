@@ -38,6 +38,7 @@ from ...kernels.navier_slip import band_slip, young_traction
 from ...kernels.operators import laplacian_vector
 from ...kernels.curvature_fit import (contact_line_drag, local_contact_angle, lowest_in_band, outermost_surface,
                                       spread_from_points, wall_height, wetting_normals, young_contact_curvature)
+from ...kernels.line_particle import line_particles
 
 
 class NoContactLine:
@@ -275,6 +276,36 @@ class NavierContactLine(YoungContactLine):
         self._line = None
         super().correct(state)
 
+
+class OutermostLineParticle:
+    """``wetting.line_particle = "outermost"``: the PPE's free-surface set (the
+    Dirichlet rows, P = sigma kappa) extended by the contact lines' particles
+    found by their place (``kernels.line_particle.line_particles``: the
+    outermost fluid particle of a wall's first layer), whatever their n.
+
+    Why: the Young term reaches the line through the Laplace pressure of the
+    band's surface particles. Before every slip of the 2D sessile drop the
+    line particle sank into the wall lattice's pocket (n*/n0 0.6 -> 0.95-1.01),
+    left the Dirichlet set (a PPE row, no Young pressure) and within 1 ms the
+    line let go (docs/journal/contact_line.md 8.3). Kept in the set, it stays
+    in the band (``local_contact_angle`` reads the surface particles within
+    re_st of a wall) and keeps its Laplace pressure. Called by the stepper on
+    the flags at r* (``extend_surface``), before the PPE's rows are built.
+    """
+
+    def __init__(self, band, l0):
+        self.band = band    # re_st l0, m: the reach of the wall search and of the fluid's first moment
+        self.l0 = l0
+
+    def __call__(self, state, surface):
+        line = np.zeros(state.n_own, np.bool_)
+        line_particles(state.pos, state.kind, state.normal, state.ptr, state.idx, self.band, self.l0,
+                       0.5 * self.l0, 0.85 * self.l0, line)
+        return surface | line
+
+
+# [wetting] line_particle -> the free-surface set's extension (None: the PND flags alone)
+LINE_PARTICLES = {"flag": None, "outermost": OutermostLineParticle}
 
 # [wetting] model -> its contact-line class (None: the CSF coupling's own, ``coupling.COUPLINGS``)
 WETTING_MODELS = {"young": None, "gnbc": NavierContactLine}

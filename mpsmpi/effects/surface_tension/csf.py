@@ -19,7 +19,7 @@ import math
 from .. import Effect
 from ...kernels import MASK_FLUID, MASK_FLUID_WALL
 from ...kernels import csf as K
-from .contact_line import WETTING_MODELS, NoContactLine
+from .contact_line import LINE_PARTICLES, WETTING_MODELS, NoContactLine
 from .coupling import COUPLINGS, SURFACE_CONDITIONS
 from .curvature import build_surface_curvature, needs_calibration
 
@@ -60,6 +60,9 @@ class CSFSurfaceTension(Effect):
         self.needs_surface = self.coupling.needs_surface or self.contact_line.needs_surface
         # the stepper's hook for the gradient of particles carrying a surface pressure
         self.pressure_gradient = self.coupling.pressure_gradient
+        # the stepper's hook that adds the contact lines' particles to the PPE's free-surface set
+        kept = LINE_PARTICLES[scene.wetting.line_particle] if scene.wetting is not None else None
+        self.extend_surface = kept(band, l0) if kept is not None else None
 
     def dt_limit(self, state):
         return self._dt

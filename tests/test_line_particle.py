@@ -1,0 +1,195 @@
+"""``[wetting] line_particle`` (issue 26): the contact line's outermost first-layer
+particle kept in the Dirichlet set and the Young band whatever its own n."""
+import math
+
+import numpy as np
+import pytest
+
+from mpsmpi.kernels.curvature_fit import local_contact_angle
+from mpsmpi.kernels.line_particle import line_particles
+from mpsmpi.kernels.operators import number_density
+from mpsmpi.scene import SceneError, parse_scene
+from tests.helpers import scene_dict
+
+WET = {"surface_tension.sigma": 0.0728, "surface_tension.smoothing_filter": "average", "wetting.contact_angle": 60.0}
+RE = 2.1        # the PND radius, l0
+BETA = 0.97
+
+
+def _lists(pos, n_own, radius):
+    """Brute-force neighbour lists (CSR) of the first ``n_own`` particles within ``radius``."""
+    ptr, idx = [0], []
+    for i in range(n_own):
+        r = np.linalg.norm(pos - pos[i], axis=1)
+        idx += [j for j in np.flatnonzero(r < radius) if j != i]
+        ptr.append(len(idx))
+    return np.array(ptr, np.int64), np.array(idx, np.int64)
+
+
+def _pnd(pos, kind, n_own, ptr, idx):
+    out = np.zeros(n_own)
+    number_density(pos, kind, ptr, idx, RE, np.array([True, True, True]), out)
+    return out
+
+
+def _patch(wall_normal=(0.0, 1.0), buried=True):
+    """A 2D wetted patch on a wall: 10 x 5 fluid particles (l0 = 1) over 3 wall rows,
+    the wall 30 wide; the right-hand line particle (9, 0.5) sunk into the pocket
+    between the wall particles at x = 9 and 10 (to (9.5, -0.1): n = 1.02 n0) when ``buried``.
+    The whole patch is rotated so that the wall's normal is ``wall_normal``."""
+    fluid = np.array([[i, j + 0.5] for j in range(5) for i in range(10)], float)
+    line = 9                                   # (9, 0.5): the right-hand end of the first layer
+    if buried:
+        fluid[line] = [9.5, -0.1]
+    wall = np.array([[i, -(k + 0.5)] for k in range(3) for i in range(-10, 20)], float)
+    pos = np.vstack([fluid, wall])
+    kind = np.r_[np.zeros(len(fluid), np.int8), np.ones(len(wall), np.int8)]
+    nw = np.asarray(wall_normal, float)
+    rot = np.array([[nw[1], nw[0]], [-nw[0], nw[1]]])     # +y -> wall_normal
+    pos = pos @ rot.T
+    normal = np.zeros_like(pos)
+    normal[kind == 1] = nw
+    return pos, kind, normal, line, len(fluid)
+
+
+def _n0():
+    """n0 of the full square lattice (l0 = 1), at its centre particle."""
+    lat = np.array([[0.0, 0.0]] + [[i, j] for i in range(-5, 6) for j in range(-5, 6) if i or j], float)
+    ptr, idx = _lists(lat, 1, RE)
+    return _pnd(lat, np.zeros(len(lat), np.int8), 1, ptr, idx)[0]
+
+
+@pytest.mark.parametrize("wall_normal", [(0.0, 1.0), (1.0, 0.0), (-math.sqrt(0.5), math.sqrt(0.5))])
+def test_a_buried_line_particle_with_n_near_n0_is_found_by_its_place(wall_normal):
+    """The line particle sunk into the wall's pocket has n >= beta n0 (the PND
+    test does not flag it), but it is the one outermost first-layer particle on its
+    side; on any wall orientation the same two particles (one per line) are found."""
+    pos, kind, normal, line, nf = _patch(wall_normal)
+    n_all = len(pos)
+    ptr, idx = _lists(pos, n_all, 3.2)
+    n0 = _n0()
+    pnd = _pnd(pos, kind, n_all, ptr, idx)
+    assert pnd[line] / n0 >= BETA               # buried: not a free-surface particle by its own PND
+    out = np.zeros(n_all, np.bool_)
+    line_particles(pos, kind, normal, ptr, idx, 3.1, 1.0, 0.5, 0.85, out)
+    assert set(np.flatnonzero(out)) == {0, line}   # the left end (0, 0.5) and the buried right end
+
+
+def test_the_line_particle_unburied_and_the_rows_above_it_are_not_doubled():
+    """Without the burial the same two first-layer ends are found; no particle of a
+    higher row (h >= l0/2 above the first layer) and no interior one is."""
+    pos, kind, normal, line, nf = _patch(buried=False)
+    ptr, idx = _lists(pos, len(pos), 3.2)
+    out = np.zeros(len(pos), np.bool_)
+    line_particles(pos, kind, normal, ptr, idx, 3.1, 1.0, 0.5, 0.85, out)
+    assert set(np.flatnonzero(out)) == {0, line}
+
+
+def test_the_kept_line_particle_is_in_the_young_band():
+    """In the Dirichlet set extended by ``line_particle = "outermost"`` the buried
+    particle gets a band weight psi > 0 from ``local_contact_angle`` (the Young
+    term's band), where the PND flags alone leave it out (psi = 0)."""
+    from mpsmpi.effects.surface_tension.contact_line import OutermostLineParticle
+
+    pos, kind, normal, line, nf = _patch()
+    n_all = len(pos)
+    ptr, idx = _lists(pos, n_all, 3.2)
+    pnd = _pnd(pos, kind, n_all, ptr, idx)
+    flagged = (pnd < BETA * _n0()) & (kind == 0)
+
+    class State:
+        pass
+
+    st = State()
+    st.pos, st.kind, st.normal, st.ptr, st.idx, st.n_own = pos, kind, normal, ptr, idx, n_all
+    kept = OutermostLineParticle(3.1, 1.0)(st, flagged)
+    assert kept[line] and not flagged[line]
+    assert (kept & ~flagged).sum() == 1 and np.all(kept[flagged])
+    nfit = np.zeros_like(pos)
+    nfit[:, 0] = 1.0        # an outward normal along the wall: theta_i = 90 deg
+    for sel, inside in ((flagged, False), (kept, True)):
+        th, psi = np.zeros(n_all), np.zeros(n_all)
+        local_contact_angle(pos, kind, normal, ptr, idx, nfit, np.zeros(n_all), sel, 3.1, 1.0, th, psi)
+        assert (psi[line] > 0) == inside
+        if inside:
+            assert psi[line] == pytest.approx(2.0 / 3.1)      # h = 0: psi = 2 / band sin(90 deg)
+
+
+def test_the_key_defaults_to_the_pnd_flag_and_is_checked():
+    assert parse_scene(scene_dict(**WET)).wetting.line_particle == "flag"
+    sc = parse_scene(scene_dict(**{**WET, "wetting.line_particle": "outermost"}))
+    assert sc.wetting.line_particle == "outermost"
+
+
+@pytest.mark.parametrize("over, key, reason", [
+    ({"wetting.line_particle": "lowest"}, "wetting.line_particle", "must be one of"),
+    ({"wetting.line_particle": "outermost", "surface_tension.coupling": "force"}, "wetting.line_particle",
+     "coupling = 'pressure'"),
+])
+def test_bad_line_particle_values_name_the_key(over, key, reason):
+    with pytest.raises(SceneError) as e:
+        parse_scene(scene_dict(**{**WET, **over}), "s.toml")
+    msg = str(e.value)
+    assert f"s.toml: {key}:" in msg and reason in msg and "\n" not in msg
+
+
+def _drop(over):
+    from mpsmpi.scene import read_toml, set_dotted
+
+    path = "jobs/wetting_spread.toml"
+    data, text = read_toml(path)
+    for k, v in {"l0": 1e-4, "domain.lo": [-3e-3, -1e-3], "wetting.line_particle": "outermost",
+                 "wetting.contact_angle": 120.0, **over}.items():
+        data = set_dotted(data, k, v)
+    return data, path, text
+
+
+@pytest.mark.parametrize("choice, kept", [("outermost", True), ("flag", False)])
+def test_the_stepper_keeps_a_line_particle_the_pnd_test_misses_in_the_dirichlet_set(choice, kept):
+    """R/l0 = 10, 120 deg, 20 steps, the stepper's PND flags of the line particles
+    cleared (as when the particle is buried: n >= beta n0): with ``"outermost"``
+    both lines' particles are in the PPE's free-surface set at every step's
+    predictor and in the particles' kept flags, with ``"flag"`` they are not."""
+    from mpi4py import MPI
+
+    from mpsmpi.stepper import Simulation
+
+    data, path, text = _drop({"wetting.line_particle": choice})
+    sim = Simulation(parse_scene(data, path, text), MPI.COMM_SELF)
+    l0 = sim.scene.l0
+    flags, predictor = sim._surface_flags, sim._surface_at_predictor
+    lines, seen = {}, []
+
+    def line_of(st):
+        line = np.zeros(st.n_own, np.bool_)
+        line_particles(st.pos, st.kind, st.normal, st.ptr, st.idx, 3.1 * l0, l0, 0.5 * l0, 0.85 * l0, line)
+        return line
+
+    def buried(st, pnd):
+        line = lines[id(st)] = line_of(st)
+        return flags(st, pnd) & ~line
+
+    def check(st):
+        predictor(st)
+        line = lines[id(st)]
+        seen.append((int(line.sum()), bool(np.all(st.surface[line] == kept))))
+
+    sim._surface_flags, sim._surface_at_predictor = buried, check
+    for _ in range(20):
+        sim.step()
+        assert np.all(sim.parts.surface[lines.popitem()[1]] == kept)
+    sim.ppe.destroy()
+    assert len(seen) == 20 and all(n >= 2 and ok for n, ok in seen), seen
+
+
+@pytest.mark.mpi
+@pytest.mark.slow
+def test_the_kept_line_particle_agrees_on_1_and_2_ranks():
+    """The line particles' test reads halo neighbours: a 120 deg drop, R/l0 = 10,
+    moved to x in [0, 2] mm so that the slab edge falls near a line, 30 steps on 1 and 2 ranks."""
+    from tests.helpers import compare_rank_counts
+
+    data, path, text = _drop({"shifting.speed": "flow"})
+    data["fluid"][0]["center"] = [1.0e-3, 0.0]
+    data["fluid"][0]["clip_lo"] = [0.0, 0.0]
+    compare_rank_counts(parse_scene(data, path, text), 30)
