@@ -71,8 +71,12 @@ def test_a_buried_line_particle_with_n_near_n0_is_found_by_its_place(wall_normal
     pnd = _pnd(pos, kind, n_all, ptr, idx)
     assert pnd[line] / n0 >= BETA               # buried: not a free-surface particle by its own PND
     out = np.zeros(n_all, np.bool_)
-    line_particles(pos, kind, normal, ptr, idx, 3.1, 1.0, 0.5, 0.85, out)
+    line_particles(pos, kind, normal, ptr, idx, pnd, 1.03 * n0, 3.1, 1.0, 0.5, 0.85, out)
     assert set(np.flatnonzero(out)) == {0, line}   # the left end (0, 0.5) and the buried right end
+    squeezed = pnd.copy()
+    squeezed[line] = 1.03 * n0                     # compressed: left to the PND test (its PPE row pushes back)
+    line_particles(pos, kind, normal, ptr, idx, squeezed, 1.03 * n0, 3.1, 1.0, 0.5, 0.85, out)
+    assert set(np.flatnonzero(out)) == {0}
 
 
 def test_the_line_particle_unburied_and_the_rows_above_it_are_not_doubled():
@@ -81,8 +85,21 @@ def test_the_line_particle_unburied_and_the_rows_above_it_are_not_doubled():
     pos, kind, normal, line, nf = _patch(buried=False)
     ptr, idx = _lists(pos, len(pos), 3.2)
     out = np.zeros(len(pos), np.bool_)
-    line_particles(pos, kind, normal, ptr, idx, 3.1, 1.0, 0.5, 0.85, out)
+    line_particles(pos, kind, normal, ptr, idx, np.zeros(len(pos)), 1.0, 3.1, 1.0, 0.5, 0.85, out)
     assert set(np.flatnonzero(out)) == {0, line}
+
+
+def test_a_particle_lifted_over_the_line_does_not_hide_the_first_layer_particle_below():
+    """The receding 120 deg line's overhang (measured at R/l0 = 20, 5 ms): the
+    outermost particle rides up to 0.5 l0 above the first layer, 0.66 l0 beyond
+    the first layer's end; that end is still the line particle."""
+    pos, kind, normal, line, nf = _patch(buried=False)
+    pos[line] = [9.66, 1.02]                   # lifted: h = 0.52 l0 above the first layer
+    pos[8] = [9.0, 0.43]
+    ptr, idx = _lists(pos, len(pos), 3.2)
+    out = np.zeros(len(pos), np.bool_)
+    line_particles(pos, kind, normal, ptr, idx, np.zeros(len(pos)), 1.0, 3.1, 1.0, 0.5, 0.85, out)
+    assert set(np.flatnonzero(out)) == {0, 8}
 
 
 def test_the_kept_line_particle_is_in_the_young_band():
@@ -100,8 +117,9 @@ def test_the_kept_line_particle_is_in_the_young_band():
     class State:
         pass
 
-    st = State()
-    st.pos, st.kind, st.normal, st.ptr, st.idx, st.n_own = pos, kind, normal, ptr, idx, n_all
+    st, st.ctx = State(), State()
+    st.pos, st.kind, st.normal, st.ptr, st.idx, st.n_own, st.pnd = pos, kind, normal, ptr, idx, n_all, pnd
+    st.ctx.n0 = _n0()
     kept = OutermostLineParticle(3.1, 1.0)(st, flagged)
     assert kept[line] and not flagged[line]
     assert (kept & ~flagged).sum() == 1 and np.all(kept[flagged])
@@ -160,13 +178,14 @@ def test_the_stepper_keeps_a_line_particle_the_pnd_test_misses_in_the_dirichlet_
     flags, predictor = sim._surface_flags, sim._surface_at_predictor
     lines, seen = {}, []
 
-    def line_of(st):
+    def line_of(st, pnd):
         line = np.zeros(st.n_own, np.bool_)
-        line_particles(st.pos, st.kind, st.normal, st.ptr, st.idx, 3.1 * l0, l0, 0.5 * l0, 0.85 * l0, line)
+        line_particles(st.pos, st.kind, st.normal, st.ptr, st.idx, pnd, 1.03 * sim.ctx.n0, 3.1 * l0, l0,
+                       0.5 * l0, 0.85 * l0, line)
         return line
 
     def buried(st, pnd):
-        line = lines[id(st)] = line_of(st)
+        line = lines[id(st)] = line_of(st, pnd)
         return flags(st, pnd) & ~line
 
     def check(st):

@@ -293,14 +293,19 @@ class OutermostLineParticle:
     the flags at r* (``extend_surface``), before the PPE's rows are built.
     """
 
+    # kept up to this n/n0 (the buried line particle reads 0.95-1.01): above it the particle
+    # is compressed and needs its PPE row to push back (R/l0 = 20, 60 deg: a kept particle
+    # squeezed to 0.2 l0 by its neighbour was shot out at 6 ms; journal/contact_line.md 9)
+    PND_MAX = 1.03
+
     def __init__(self, band, l0):
         self.band = band    # re_st l0, m: the reach of the wall search and of the fluid's first moment
         self.l0 = l0
 
     def __call__(self, state, surface):
         line = np.zeros(state.n_own, np.bool_)
-        line_particles(state.pos, state.kind, state.normal, state.ptr, state.idx, self.band, self.l0,
-                       0.5 * self.l0, 0.85 * self.l0, line)
+        line_particles(state.pos, state.kind, state.normal, state.ptr, state.idx, state.pnd,
+                       self.PND_MAX * state.ctx.n0, self.band, self.l0, 0.5 * self.l0, 0.85 * self.l0, line)
         return surface | line
 
 
