@@ -196,8 +196,8 @@ TABLES = (
         choice("line_particle", ("flag", "outermost"), "flag",
                "the contact line's particle in the PPE's free-surface set and the Young band: `\"flag\"` (only "
                "while its own n < beta n0) or `\"outermost\"` (also every fluid particle of a wall's first layer "
-               "with no fluid beyond it along the wall, whatever its n: the line particle sunk into the wall "
-               "lattice's pocket reads n ~ n0 before every slip; CSF pressure coupling; "
+               "with no fluid of that layer beyond it along the wall, up to n = 1.03 n0: the line particle sunk "
+               "into the wall lattice's pocket reads n ~ n0 before every slip; CSF pressure coupling; "
                "docs/journal/contact_line.md section 9)"),
     ), checks=(only_when("model", "gnbc", "slip_length", "slip_band"),),
         scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling,
