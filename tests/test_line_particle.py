@@ -205,10 +205,30 @@ def test_the_stepper_keeps_a_line_particle_the_pnd_test_misses_in_the_dirichlet_
 @pytest.mark.slow
 def test_the_kept_line_particle_agrees_on_1_and_2_ranks():
     """The line particles' test reads halo neighbours: a 120 deg drop, R/l0 = 10,
-    moved to x in [0, 2] mm so that the slab edge falls near a line, 30 steps on 1 and 2 ranks."""
+    moved to x in [0, 2] mm, the slab edge put at x = 1 l0 (the balanced edge
+    falls near the drop's middle): the left line particle (x = l0/2) on one
+    rank, the fluid inside it on the other; 30 steps on 1 and 2 ranks."""
     from tests.helpers import compare_rank_counts
 
     data, path, text = _drop({"shifting.speed": "flow"})
     data["fluid"][0]["center"] = [1.0e-3, 0.0]
     data["fluid"][0]["clip_lo"] = [0.0, 0.0]
-    compare_rank_counts(parse_scene(data, path, text), 30)
+
+    found = {}
+
+    def edge_at_the_line(sim, layout):
+        if sim.size == 2:
+            sim.decomposition.edges = np.array([-np.inf, 1.0e-4, np.inf])
+        line_of = sim.effects[[e.name for e in sim.effects].index("surface_tension")].extend_surface
+        predictor, steps = sim._surface_at_predictor, found.setdefault(sim.size, [])
+
+        def record(st):     # the line particles (by gid) each step, over every rank
+            predictor(st)
+            gids = st.gid[:st.n_own][line_of(st, np.zeros(st.n_own, np.bool_))]
+            steps.append(sorted(np.concatenate(sim.comm.allgather(gids)).tolist()))
+
+        sim._surface_at_predictor = record
+
+    par, ser = compare_rank_counts(parse_scene(data, path, text), 30, edge_at_the_line)
+    assert par.decomposition.edges[1] == 1.0e-4       # not rebalanced away within the 30 steps
+    assert len(found[1]) == 30 and found[2] == found[1] and all(len(g) == 2 for g in found[1])
