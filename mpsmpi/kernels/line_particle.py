@@ -2,7 +2,7 @@
 
 A contact-line particle is a fluid particle of a wall's first fluid layer
 (height above the first layer's centre below l0/2, the wall's own normal)
-with no fluid beyond it along the wall: the outermost particle of the
+with no fluid of that layer beyond it along the wall: the outermost particle of the
 wetted patch. The free-surface test n_i < beta n0 misses it when it sinks
 into the wall lattice's pocket (n*/n0 0.6 -> 0.95-1.01 before every slip of
 the 2D sessile drop, docs/journal/contact_line.md 8.3): wall particles
