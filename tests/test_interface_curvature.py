@@ -13,6 +13,7 @@ from mpsmpi.scene import load_scene
 from tools.static_curvature import lattice_disc, surface_kappa
 
 PARALLEL = {"surface_tension.interface_curvature": "parallel"}
+FIT = {"surface_tension.interface_curvature": "fit"}   # the scene itself declares "strained_layer"
 
 
 def _curvature(x, y, t):
@@ -54,7 +55,7 @@ def test_the_effect_holds_the_parallel_curvature_on_a_lattice_drop():
 
     pos = lattice_disc(1.0e-3, 1.0e-4, (0.0, 0.0))
     kappa = {}
-    for name, over in (("fit", {}), ("parallel", PARALLEL)):
+    for name, over in (("fit", FIT), ("parallel", PARALLEL)):
         sc = load_scene("jobs/droplet_mode2.toml", {"l0": 1.0e-4, **over})
         sim = Simulation(sc)
         eff = next(e for e in sim.effects if e.name == "surface_tension")
@@ -69,7 +70,7 @@ def test_the_effect_holds_the_parallel_curvature_on_a_lattice_drop():
 def test_interface_curvature_needs_the_interface_condition_and_2d():
     sc = load_scene("jobs/droplet_mode2.toml", PARALLEL)
     assert sc.surface_tension.interface_curvature == "parallel"
-    assert load_scene("jobs/droplet_mode2.toml").surface_tension.interface_curvature == "fit"
+    assert load_scene("jobs/droplet_mode2.toml", FIT).surface_tension.interface_curvature == "fit"
     with pytest.raises(SceneError) as e:
         load_scene("jobs/droplet_mode2.toml", {**PARALLEL, "surface_tension.surface_condition": "particle"})
     assert "surface_tension.interface_curvature" in str(e.value)

@@ -70,7 +70,7 @@ def test_the_fit_through_the_static_layer_is_the_parallel_curve():
     assert np.mean(k_layer[surf]) == pytest.approx(np.mean(k_par[surf]), rel=3e-3)
     assert np.max(np.abs(k_layer[surf] / k_par[surf] - 1)) < PER_PARTICLE
     # and it is not the centre curve's (2.6 % larger at R/l0 = 20)
-    _, k_fit = surface_kappa(*_effect({"l0": L0, **length}), pos)
+    _, k_fit = surface_kappa(*_effect({"l0": L0, "surface_tension.interface_curvature": "fit", **length}), pos)
     assert np.mean(k_fit[surf]) > 1.02 * np.mean(k_layer[surf])
     # at rest the layer stays l0/2 (the corrected gradient of u = 0 is 0)
     eff.correct(st)
