@@ -38,7 +38,9 @@ def test_3d_free_drops_run_the_potential_model_with_the_2d_stabilisers():
 
 
 def test_3d_oscillation_reference_is_lamb_3d_with_the_viscous_correction():
-    from mpsmpi.harness.drops import drop_reference as oscillation_reference
+    # the shipped 3D drop's record reads Lamb (validate3d.droplet_oscillation_3d); the issue-24 3D records
+    # read the exact viscous mode (tests/test_drop_3d.py)
+    from mpsmpi.harness.drops import lamb_reference as oscillation_reference
 
     sc = load_scene("jobs/3d/droplet_oscillation.toml")
     T, gamma = oscillation_reference(sc)

@@ -13,8 +13,9 @@ and ``jobs/3d/droplet_mode2.toml`` (the shipped solver settings).
   over the first 3 reference periods, each against :func:`drop_reference`'s
   period (2D: the exact linear mode of a viscous cylinder,
   :mod:`analysis.viscous_cylinder`, of the area radius R_A = l0 (N/pi)^(1/2)
-  of the N fluid particles the run starts with; 3D: Lamb's period with the
-  viscous correction at the scene's R), with the error against Lamb's at the
+  of the N fluid particles the run starts with; 3D: the exact linear mode of
+  a viscous sphere, :mod:`analysis.viscous_sphere`, of the volume radius
+  R_V = l0 (3N/(4 pi))^(1/3)), with the error against Lamb's at the
   scene's R (``error_vs_lamb``), both radii and the reference's name
   (``reference_name``) in each record, the initial relative
   amplitude (<= 3 %) and the amplitude damping against Lamb's 2 n (n-1) nu / R^2
@@ -90,12 +91,16 @@ def lamb_reference(sc):
 
 EXACT_2D = ("exact linear mode of a viscous cylinder (analysis.viscous_cylinder) at the area radius "
             "R_A = l0 (N/pi)^(1/2) of the run's N fluid particles at t = 0")
+EXACT_3D = ("exact linear mode of a viscous sphere (analysis.viscous_sphere) at the volume radius "
+            "R_V = l0 (3N/(4 pi))^(1/3) of the run's N fluid particles at t = 0")
 LAMB = "Lamb with the viscous correction"
 
 
 def period_reference_name(sc):
     """The name of the period reference of :func:`drop_reference` for the scene ``sc``."""
-    return EXACT_2D if sc.dim == 2 and sc.viscosity is not None else LAMB
+    if sc.viscosity is None:
+        return LAMB
+    return EXACT_2D if sc.dim == 2 else EXACT_3D
 
 
 def nominal_radius(sc):
@@ -112,20 +117,36 @@ def area_radius(sc, out):
     holds N l0^2 != pi R^2 by up to about 1 % near R/l0 = 20
     (docs/journal/convergence.md 10.4), a period shift of 3/4 of that through
     T ~ R^(3/2). 2D, one drop per scene (the drops of this module)."""
+    return sc.l0 * math.sqrt(start_count(out) / math.pi)
+
+
+def start_count(out):
+    """N: the fluid particles (finite positions) in the run file ``out``'s first frame, at t = 0."""
     from ..output import open_frames
 
     fr = open_frames(out, frames=slice(0, 1))
     if fr.time.size == 0 or fr.time.values[0] != 0.0:
         raise ValueError(f"{out}: no frame at t = 0 to count the drop's particles")
-    N = int(np.isfinite(fr.position.values[0]).all(axis=1).sum())
-    return sc.l0 * math.sqrt(N / math.pi)
+    return int(np.isfinite(fr.position.values[0]).all(axis=1).sum())
+
+
+def volume_radius(sc, out):
+    """R_V = l0 (3 N / (4 pi))^(1/3) (m): the radius of the ball of the drop the run holds
+    (3D, :func:`area_radius`'s analogue: N l0^3 = 4/3 pi R_V^3). The lattice ball of the 3D
+    drop at R/l0 = 10 holds N = 4224, 1.0084 times 4/3 pi R^3: R_V = 1.0028 R, a period
+    0.42 % longer through T ~ R^(3/2)."""
+    return sc.l0 * (3.0 * start_count(out) / (4.0 * math.pi)) ** (1.0 / 3.0)
 
 
 def reference_radius(sc, out=None):
-    """The radius (m) :func:`drop_reference`'s period is of: R_A (:func:`area_radius`)
-    for the 2D viscous reference with a run file ``out``, else the scene's R."""
-    if out is not None and period_reference_name(sc) == EXACT_2D:
+    """The radius (m) :func:`drop_reference`'s period is of: with a run file ``out``, R_A
+    (:func:`area_radius`) for the 2D viscous reference and R_V (:func:`volume_radius`) for the
+    3D one; else the scene's R."""
+    name = period_reference_name(sc)
+    if out is not None and name == EXACT_2D:
         return area_radius(sc, out)
+    if out is not None and name == EXACT_3D:
+        return volume_radius(sc, out)
     return nominal_radius(sc)
 
 
@@ -140,18 +161,25 @@ def drop_reference(sc, out=None):
     / 0.82 % (mode 3) longer than Lamb's) of the radius :func:`reference_radius`: the
     area radius R_A of the drop the run file ``out`` holds at t = 0, so that the record
     measures the solver rather than how the lattice disc meets the circle (without
-    ``out``, e.g. a scene's planned time scales, the scene's R). In 3D (no exact mode
-    built) and without viscosity it is Lamb's at the scene's R
+    ``out``, e.g. a scene's planned time scales, the scene's R). In 3D (with viscosity)
+    it is the exact linear mode of a free viscous sphere
+    (:func:`analysis.viscous_sphere.viscous_sphere_mode`; at the 3D drop's Oh = 0.037,
+    0.47 % longer than Lamb's with the viscous correction) of the volume radius R_V of
+    the run's drop (:func:`volume_radius`; the scene's R without ``out``). Without
+    viscosity it is Lamb's at the scene's R
     (:func:`lamb_reference`). gamma_ref is Lamb's 2 n (n-1) nu / R^2 (2D) or
     (n-1)(2n+1) nu / R^2 (3D) at the scene's R in every case, the issue's damping
     target."""
     from analysis.viscous_cylinder import viscous_cylinder_mode
+    from analysis.viscous_sphere import viscous_sphere_mode
 
     T_lamb, gamma = lamb_reference(sc)
-    if period_reference_name(sc) == LAMB:
+    name = period_reference_name(sc)
+    if name == LAMB:
         return T_lamb, gamma
-    _, T_exact = viscous_cylinder_mode(sc.surface_tension.sigma, sc.material.density, reference_radius(sc, out),
-                                       sc.viscosity.nu, sc.fluids[0].velocity_field.mode)
+    exact_mode = viscous_cylinder_mode if name == EXACT_2D else viscous_sphere_mode
+    _, T_exact = exact_mode(sc.surface_tension.sigma, sc.material.density, reference_radius(sc, out),
+                            sc.viscosity.nu, sc.fluids[0].velocity_field.mode)
     return T_exact, gamma
 
 
@@ -191,7 +219,8 @@ def drop_records(case, sc, out, *, target, damping_target=None, periods=FIT_PERI
     :func:`drop_reference`'s period (2D: the exact viscous mode at the area radius
     R_A of the run's drop), each with its ``reference_name``, Lamb's period at the
     scene's R ``lamb_period_s`` and the error against it ``error_vs_lamb``, the
-    scene's R ``nominal_radius_m`` and (2D) R_A ``area_radius_m``, the
+    scene's R ``nominal_radius_m`` and R_A ``area_radius_m`` (2D) or R_V
+    ``volume_radius_m`` (3D, with viscosity), the
     initial relative amplitude eps of the first fit (<= 3 %; the fit's amplitude
     at t = 0 through :func:`analysis.oscillation.relative_amplitude`) and the
     damping of the last fit (``damping_target`` relative, or only reported)."""
@@ -203,6 +232,8 @@ def drop_records(case, sc, out, *, target, damping_target=None, periods=FIT_PERI
     radii = {"nominal_radius_m": nominal_radius(sc)}
     if sc.dim == 2:
         radii["area_radius_m"] = area_radius(sc, out)
+    elif period_reference_name(sc) == EXACT_3D:
+        radii["volume_radius_m"] = volume_radius(sc, out)
     info = run_info(out)
     fits = windowed_fits(*drop_signal(sc, out), T_ref, periods)
     recs = []

@@ -85,7 +85,7 @@ def droplet_oscillation_3d(case, sc, out):
     from analysis.symmetry import mirror_error
     from ..output import open_diagnostics, open_frames
 
-    T_ref, damping_ref = drops.drop_reference(sc)
+    T_ref, damping_ref = drops.lamb_reference(sc)      # the quantity is Lamb 3D with the viscous correction
     info = run_info(out)
     d = open_diagnostics(out)
     fit = fit_damped_oscillation(d.time.values, d.deformation.values)
