@@ -3,10 +3,10 @@
 Every case runs its scene file on a drop started with a small deformation
 (relative amplitude eps <= 3 %, so that the nonlinear period shift stays below
 0.5 %): ``jobs/droplet_mode2.toml``, ``jobs/droplet_mode3.toml`` and
-``jobs/droplet_equal_oh.toml`` (these three declare the converging set of
-docs/journal/convergence.md 7.5 and ``viscosity.form = "central"``; the code
-defaults are not changed), ``jobs/water_drop.toml``, ``jobs/merging_drops.toml``
-and ``jobs/3d/droplet_mode2.toml`` (the shipped solver settings).
+``jobs/droplet_equal_oh.toml`` and ``jobs/3d/droplet_mode2.toml`` (these four
+declare the converging set of docs/journal/convergence.md 7.5 and
+``viscosity.form = "central"``; the code defaults are not changed),
+``jobs/water_drop.toml`` and ``jobs/merging_drops.toml``.
 
 * :func:`drop_records`: the mode-n period of a damped-cosine fit
   (:func:`analysis.oscillation.fit_damped_oscillation`) over the first 2 and
