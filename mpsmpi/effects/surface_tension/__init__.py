@@ -77,6 +77,18 @@ def _height_fit_degree_in_3d(scene):
     return None
 
 
+def _parallel_curve_in_2d(scene):
+    st = scene.surface_tension
+    if st.model == "csf" and st.interface_curvature == "parallel" and scene.dim != 2:
+        return "interface_curvature", "'parallel' is 2D only (the 3D estimators give no principal curvatures)"
+    if st.model == "csf" and st.interface_curvature == "strained_layer":
+        if scene.dim != 2:
+            return "interface_curvature", "'strained_layer' is 2D only (a prototype)"
+        if st.curvature != "height_fit":
+            return "interface_curvature", "'strained_layer' moves the points of curvature = 'height_fit' only"
+    return None
+
+
 def _momentum_only_of_a_free_fluid(scene):
     if scene.surface_tension.conserve_momentum and (scene.walls or scene.gravity is not None):
         return "conserve_momentum", ("only for a free fluid (no [[wall]], no [gravity]): walls and gravity "
@@ -94,6 +106,13 @@ def _gnbc_needs_the_pressure_coupling(scene):
     st = scene.surface_tension
     if scene.wetting.model == "gnbc" and (st is None or st.model != "csf" or st.coupling != "pressure"):
         return "model", "'gnbc' applies to the CSF surface tension with coupling = 'pressure' only"
+    return None
+
+
+def _kept_line_particle_needs_the_pressure_coupling(scene):
+    st = scene.surface_tension
+    if scene.wetting.line_particle != "flag" and (st is None or st.model != "csf" or st.coupling != "pressure"):
+        return "line_particle", "applies to the CSF surface tension with coupling = 'pressure' only"
     return None
 
 
@@ -122,6 +141,11 @@ TABLES = (
                "docs/journal/convergence.md section 7)"),
         number("curvature_length", None, "CSF `height_fit`: the scene's curvature radius L that sets the fit "
                "radius (e.g. the drop radius); required with `height_fit`", unit="m", gt=0),
+        choice("fit_length", ("scene", "local"), "scene",
+               "CSF `height_fit`: the fit radius from `curvature_length` (`\"scene\"`) or per particle from "
+               "its own curvature, h_i = `fit_scale` l0^(1/(p+2)) |kappa_i|^(-(p+1)/(p+2)) (p = `fit_degree`; "
+               "p = 2: `fit_scale` (l0 / |kappa_i|^3)^(1/4)) clipped to [3 l0, the scene's h] (`\"local\"`, a "
+               "prototype: two fits a step; docs/journal/convergence.md 13)"),
         number("fit_scale", 1.2, "CSF `height_fit`: c of the fit radius h = c l0^(1/(p+2)) L^((p+1)/(p+2)), p = "
                "`fit_degree` (p = 2: c (l0 L^3)^(1/4); at least 3 l0)", gt=0, le=3.0),
         integer("fit_degree", 2, "CSF `height_fit`: degree p of the fitted height polynomial (2D: 2 or 4; 3D: 2)",
@@ -154,6 +178,16 @@ TABLES = (
                "CSF pressure coupling: hold P = sigma kappa at the surface particle (`\"particle\"`) or at the "
                "interface l0/2 beyond its column, extrapolated with the previous step's pressure gradient "
                "(`\"interface\"`, a prototype; docs/journal/convergence.md 7.5)"),
+        choice("interface_curvature", ("fit", "parallel", "strained_layer"), "fit",
+               "CSF `surface_condition = \"interface\"`: the jump's curvature, that of the curve fitted to the "
+               "particle centres (`\"fit\"`) or of its parallel curve at the interface l0/2 beyond them, "
+               "kappa / (1 + kappa l0/2) (`\"parallel\"`, 2D, a measured prototype, not adopted: it overshoots, mode 3 +4.4 %; "
+               "`\"strained_layer\"`: the height fit through the interface points x + d n of a per-particle layer "
+               "d strained with the flow, 2D, a prototype; docs/journal/convergence.md 15)"),
+        number("interface_depth_max", 0.0, "CSF `surface_condition = \"interface\"`: the largest depth below "
+               "the interface the jump is extrapolated over (the depth is read along the normal within the "
+               "neighbour list's reach, so across a closing neck it reads the other drop); 0: no limit "
+               "(docs/journal/convergence.md 13)", unit="l0", ge=0, le=10.0),
         number("rs", 3.1, "potential: cut-off radius", unit="l0", ge=1.5, le=6.0),
         choice("scaling", ("plain", "ishii"), "plain",
                "potential: `\"plain\"` (calibrated pair force) or `\"ishii\"` (the study's eq. 14, kept to "
@@ -166,11 +200,13 @@ TABLES = (
         _fade_needs_the_all_point_fit,
         only_when("model", "attraction", "gradient"),
         only_when("model", "csf", "re_st", "smoothing", "smoothing_filter", "curvature", "fit_radius", "fit_points",
-                  "coupling", "surface_fade", "surface_condition"),
+                  "coupling", "surface_fade", "surface_condition", "interface_curvature"),
         only_when("coupling", "pressure", "surface_condition"),
-        only_when("curvature", "height_fit", "curvature_length", "fit_scale", "fit_degree", "fit_correction"),
+        only_when("surface_condition", "interface", "interface_curvature", "interface_depth_max"),
+        only_when("curvature", "height_fit", "curvature_length", "fit_length", "fit_scale", "fit_degree",
+                  "fit_correction"),
         _height_fit_needs_its_length,
-    ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d), reads=("wetting",)),
+    ), scene_checks=(_momentum_only_of_a_free_fluid, _height_fit_degree_in_3d, _parallel_curve_in_2d), reads=("wetting",)),
     Table("wetting", "wall wetting, a modifier of the surface-tension effect", (
         number("contact_angle", doc="static contact angle theta_0", unit="degrees", gt=0, lt=180),
         choice("model", ("young", "gnbc"), "young",
@@ -186,8 +222,15 @@ TABLES = (
         number("line_friction", 0.0, "Blake's contact-line friction zeta: a drag on the moving contact line only, "
                                      "so the equilibrium angle does not depend on it (the CSF pressure coupling; "
                                      "the potential model ignores it)", unit="Pa s", ge=0),
+        choice("line_particle", ("flag", "outermost"), "flag",
+               "the contact line's particle in the PPE's free-surface set and the Young band: `\"flag\"` (only "
+               "while its own n < beta n0) or `\"outermost\"` (also every fluid particle of a wall's first layer "
+               "with no fluid of that layer beyond it along the wall, up to n = 1.03 n0: the line particle sunk "
+               "into the wall lattice's pocket reads n ~ n0 before every slip; CSF pressure coupling; "
+               "docs/journal/contact_line.md section 9)"),
     ), checks=(only_when("model", "gnbc", "slip_length", "slip_band"),),
-        scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling)),
+        scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling,
+                      _kept_line_particle_needs_the_pressure_coupling)),
 )
 # ---------------------------------------------------------------------------- end of the scene tables
 

@@ -44,6 +44,9 @@ class PressureJump:
     def accelerate(self, state, acc):
         pass
 
+    def correct(self, state):
+        """After the pressure correction: nothing (a coupling that keeps state advances it here)."""
+
     def surface_pressure(self, state, surface, out):
         """P_i = sigma kappa_i (Pa) on the owned free-surface fluid particles."""
         n = state.n_own
@@ -104,7 +107,18 @@ class InterfacePressureJump(PressureJump):
     at r*. Why: holding sigma kappa on particles a depth delta inside makes a
     harmonic mode pressure A (r/R)^n too large by n delta/R, the period short
     by n delta/(2R) (docs/journal/convergence.md 7.4).
+
+    ``depth_max`` (m, 0: no limit) clips delta_i. Why: delta_i reads the
+    column of fluid along n_i within the neighbour list's reach, so where the
+    normal crosses a gap or a neck into more fluid (the crevice of two drops
+    that have just touched) delta_i reads up to the reach (7.7 l0 on the
+    merging pair), and the extrapolation over it, with the steep pressure
+    there, ran away within 8 steps (43 m/s; docs/journal/convergence.md 13.1).
     """
+
+    def __init__(self, curvature, contact_line, sigma, rho, l0, surface_gradient, depth_max=0.0):
+        super().__init__(curvature, contact_line, sigma, rho, l0, surface_gradient)
+        self.depth_max = depth_max
 
     def _to_the_particle(self, state, rows, normal, out):
         if len(rows) == 0 or not np.any(state.pressure):
@@ -112,13 +126,21 @@ class InterfacePressureJump(PressureJump):
         n, ctx = state.n_own, state.ctx
         sel = np.zeros(n, np.bool_)
         sel[rows] = True
-        depth = np.zeros(n)
-        interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
-                        depth)
+        depth = self._depth(state, sel, normal)
         grad = np.zeros((n, state.dim))
         corrected_gradient_rows(rows, state.pos, state.kind, state.ptr_pnd, state.idx_pnd, state.pressure,
                                 ctx.re_pnd, state.dim / ctx.n0, MASK_FLUID_WALL, CORRECTED_DET_FLOOR, grad)
+        if self.depth_max > 0:
+            np.minimum(depth, self.depth_max, out=depth)
         out[rows] -= depth[rows] * np.einsum("ij,ij->i", normal[rows], grad[rows])
+
+
+    def _depth(self, state, sel, normal):
+        """delta_i (m) of the owned ``sel`` rows: l0/2 beyond the top of the particle's column."""
+        depth = np.zeros(state.n_own)
+        interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
+                        depth)
+        return depth
 
 
 class BodyForce:
@@ -144,6 +166,9 @@ class BodyForce:
         state.diag_sum["surface_energy"] = float(self.sigma * (self.l0 ** state.dim * est.kernel["delta"][sel]).sum())
 
     def surface_pressure(self, state, surface, out):
+        pass
+
+    def correct(self, state):
         pass
 
 

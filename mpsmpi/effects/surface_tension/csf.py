@@ -14,14 +14,16 @@ options. Capillary time-step limit: dt <= c_cap sqrt(rho l0^3 / (2 pi sigma)).
 """
 from __future__ import annotations
 
+import functools
 import math
 
 from .. import Effect
 from ...kernels import MASK_FLUID, MASK_FLUID_WALL
 from ...kernels import csf as K
-from .contact_line import WETTING_MODELS, NoContactLine
+from .contact_line import LINE_PARTICLES, WETTING_MODELS, NoContactLine
 from .coupling import COUPLINGS, SURFACE_CONDITIONS
 from .curvature import build_surface_curvature, needs_calibration
+from .interface_curvature import INTERFACE_CURVATURES
 
 
 def capillary_dt(scene, ctx, sigma):
@@ -48,6 +50,9 @@ class CSFSurfaceTension(Effect):
         coupling_cls, line_cls = COUPLINGS[params.coupling]
         if params.coupling == "pressure":
             coupling_cls = SURFACE_CONDITIONS[params.surface_condition]
+            if params.surface_condition == "interface":
+                coupling_cls = INTERFACE_CURVATURES[params.interface_curvature]
+                coupling_cls = functools.partial(coupling_cls, depth_max=params.interface_depth_max * l0)
         band = consts.re_st * l0
         if scene.wetting is not None:
             line_cls = WETTING_MODELS[scene.wetting.model] or line_cls
@@ -60,6 +65,9 @@ class CSFSurfaceTension(Effect):
         self.needs_surface = self.coupling.needs_surface or self.contact_line.needs_surface
         # the stepper's hook for the gradient of particles carrying a surface pressure
         self.pressure_gradient = self.coupling.pressure_gradient
+        # the stepper's hook that adds the contact lines' particles to the PPE's free-surface set
+        kept = LINE_PARTICLES[scene.wetting.line_particle] if scene.wetting is not None else None
+        self.extend_surface = kept(band, l0) if kept is not None else None
 
     def dt_limit(self, state):
         return self._dt
@@ -72,4 +80,5 @@ class CSFSurfaceTension(Effect):
         self.coupling.surface_pressure(state, surface, out)
 
     def correct(self, state):
+        self.coupling.correct(state)
         self.contact_line.correct(state)
