@@ -172,8 +172,5 @@ class BodyForce:
         pass
 
 
-# scene.surface_tension.surface_condition -> the pressure coupling's class
-SURFACE_CONDITIONS = {"particle": PressureJump, "interface": InterfacePressureJump}
-
 # scene.surface_tension.coupling -> the coupling and the contact-line model that goes with it
 COUPLINGS = {"pressure": (PressureJump, YoungContactLine), "force": (BodyForce, WallNormalBlend)}

@@ -21,9 +21,19 @@ from .. import Effect
 from ...kernels import MASK_FLUID, MASK_FLUID_WALL
 from ...kernels import csf as K
 from .contact_line import LINE_PARTICLES, WETTING_MODELS, NoContactLine
-from .coupling import COUPLINGS, SURFACE_CONDITIONS
+from .coupling import COUPLINGS, PressureJump
 from .curvature import build_surface_curvature, needs_calibration
 from .interface_curvature import INTERFACE_CURVATURES
+
+
+def pressure_coupling(params, l0):
+    """The PPE coupling's class for ``surface_condition``: the jump held at the surface particle
+    (``"particle"``), or at the interface with the curvature of ``interface_curvature`` and the depth
+    limit ``interface_depth_max`` (``"interface"``)."""
+    if params.surface_condition == "particle":
+        return PressureJump
+    return functools.partial(INTERFACE_CURVATURES[params.interface_curvature],
+                             depth_max=params.interface_depth_max * l0)
 
 
 def capillary_dt(scene, ctx, sigma):
@@ -49,10 +59,7 @@ class CSFSurfaceTension(Effect):
         self.radius = max(K.required_list_radius(params.re_st * l0, l0), curvature.estimator.reach)
         coupling_cls, line_cls = COUPLINGS[params.coupling]
         if params.coupling == "pressure":
-            coupling_cls = SURFACE_CONDITIONS[params.surface_condition]
-            if params.surface_condition == "interface":
-                coupling_cls = INTERFACE_CURVATURES[params.interface_curvature]
-                coupling_cls = functools.partial(coupling_cls, depth_max=params.interface_depth_max * l0)
+            coupling_cls = pressure_coupling(params, l0)
         band = consts.re_st * l0
         if scene.wetting is not None:
             line_cls = WETTING_MODELS[scene.wetting.model] or line_cls
