@@ -70,11 +70,20 @@ def viscous_cylinder_mode(sigma, rho, radius, nu, mode=2, tol=1e-13, max_it=200)
     def f(s):
         return _determinant(s, n, radius, nu, rho, sigma) / scale
 
+    z = secant_root(f, z0, tol, max_it, "viscous_cylinder_mode")
+    return -z.real, 2 * math.pi / z.imag
+
+
+def secant_root(f, z0, tol, max_it, name):
+    """A root of the complex function ``f`` by the secant method from z0 and z0 (1 + 1e-3), converged
+    when a step moves it by less than ``tol`` of its size; RuntimeError (naming ``name``) after
+    ``max_it`` steps. The mode equations' determinants are analytic in s, so the secant converges
+    superlinearly from Lamb's inviscid root."""
     z1 = z0 * (1 + 1e-3)
     f0, f1 = f(z0), f(z1)
     for _ in range(max_it):
         z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
         if abs(z2 - z1) < tol * abs(z2):
-            return -z2.real, 2 * math.pi / z2.imag
+            return z2
         z0, f0, z1, f1 = z1, f1, z2, f(z2)
-    raise RuntimeError(f"viscous_cylinder_mode: no root after {max_it} secant steps")
+    raise RuntimeError(f"{name}: no root after {max_it} secant steps")

@@ -39,6 +39,8 @@ import math
 
 import numpy as np
 
+from .viscous_cylinder import secant_root
+
 
 def bessel_ratio(l, x, depth=None):
     """i_(l+1)(x) / i_l(x) for complex x (the modified spherical Bessel functions), by the
@@ -86,12 +88,6 @@ def viscous_sphere_mode(sigma, rho, radius, nu, mode=2, start=None, tol=1e-13, m
     def f(s):
         return _determinant(s, l, radius, nu, rho, sigma) / scale
 
-    z1 = z0 * (1 + 1e-3)
-    f0, f1 = f(z0), f(z1)
-    for _ in range(max_it):
-        z2 = z1 - f1 * (z1 - z0) / (f1 - f0)
-        if abs(z2 - z1) < tol * abs(z2):
-            return -z2.real, 2 * math.pi / abs(z2.imag) if abs(z2.imag) > tol * abs(z2) else math.inf
-        z0, f0, z1, f1 = z1, f1, z2, f(z2)
-    raise RuntimeError(f"viscous_sphere_mode: no root after {max_it} secant steps")
+    z = secant_root(f, z0, tol, max_it, "viscous_sphere_mode")
+    return -z.real, 2 * math.pi / abs(z.imag) if abs(z.imag) > tol * abs(z) else math.inf
 
