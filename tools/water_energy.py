@@ -93,9 +93,9 @@ def period_growth(t, v, t_ref, period):
     """(first one-period mean after t_ref + T/2, max growth of the running mean from it, last minus
     first; both relative). The growth is the record's :func:`mpsmpi.harness.stress.energy_growth`
     (tests/test_water_tools.py compares them); this one also returns the first and last means."""
-    half = 0.5 * period
-    centres = t[(t >= t_ref + half - 1e-9) & (t + half <= t[-1] + 1e-9)]
-    means = np.array([v[np.abs(t - c) <= half + 1e-9].mean() for c in centres])
+    from mpsmpi.harness.stress import period_means
+
+    means = period_means(t, v, t_ref, period)
     if not len(means):
         return math.nan, math.nan, math.nan
     return means[0], (means.max() - means[0]) / abs(means[0]), (means[-1] - means[0]) / abs(means[0])

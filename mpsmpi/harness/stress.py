@@ -275,6 +275,18 @@ def perimeter(pos, l0, width=COLOUR_WIDTH):
     return contour_length(c, 0.5, h)
 
 
+def period_means(t, values, t_ref, period):
+    """The running one-period means of ``values`` (at times ``t``, s) that :func:`energy_growth` compares:
+    mean over the frames with |t - c| <= T/2, at every frame time c >= t_ref + T/2 whose whole window
+    lies inside the data (a relative slack of 1e-9 T on every bound)."""
+    t = np.asarray(t, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    half = 0.5 * period
+    slack = 1e-9 * period
+    centres = t[(t >= t_ref + half - slack) & (t - half >= t[0] - slack) & (t + half <= t[-1] + slack)]
+    return np.array([v[np.abs(t - c) <= half + slack].mean() for c in centres])
+
+
 def energy_growth(t, energy, t_ref, period=None):
     """Relative growth of E after t_ref.
 
@@ -292,10 +304,7 @@ def energy_growth(t, energy, t_ref, period=None):
     t = np.asarray(t, dtype=np.float64)
     e = np.asarray(energy, dtype=np.float64)
     if period:
-        half = 0.5 * period
-        slack = 1e-9 * period
-        centres = t[(t >= t_ref + half - slack) & (t - half >= t[0] - slack) & (t + half <= t[-1] + slack)]
-        means = np.array([e[np.abs(t - c) <= half + slack].mean() for c in centres])
+        means = period_means(t, e, t_ref, period)
         if len(means) == 0 or means[0] == 0:
             return None
         return float((means.max() - means[0]) / abs(means[0]))
