@@ -144,16 +144,19 @@ def deformation_series(frames):
     return np.array([deformation(f) for f in np.asarray(frames, dtype=float)])
 
 
-def harmonic_moment(positions, n):
-    """Mode-n shape moment of one 2D frame: ``sum_i Re((z_i - c)^n) / sum_i |z_i - c|^n``.
+def harmonic_moment(positions, n, angle=0.0):
+    """Mode-n shape moment of one 2D frame: ``sum_i Re(((z_i - c) e^{-i alpha})^n) / sum_i |z_i - c|^n``.
 
-    ``z = x + i y``, ``c`` the centroid (dimensionless). For the filled shape
-    ``r = R (1 + eps cos(n theta))`` it is ``(n + 2) eps / 2`` to first order
-    in eps (the integrals of ``r^n cos(n theta)`` and ``r^n`` over the area),
-    so it oscillates with the mode-n period; for n = 2 it is ``deformation``.
+    ``z = x + i y``, ``c`` the centroid (dimensionless), ``angle`` alpha (rad) the
+    mode's axis. For the filled shape ``r = R (1 + eps cos(n (theta - alpha)))``
+    it is ``(n + 2) eps / 2`` to first order in eps (the integrals of
+    ``r^n cos(n theta)`` and ``r^n`` over the area), so it oscillates with the
+    mode-n period; for n = 2 and alpha = 0 it is ``deformation``.
     """
     p = _xy(positions)[:, :2]
     z = (p[:, 0] - p[:, 0].mean()) + 1j * (p[:, 1] - p[:, 1].mean())
+    if angle != 0.0:
+        z = z * complex(math.cos(angle), -math.sin(angle))
     zn = z ** n
     return float(zn.real.sum() / np.abs(zn).sum())
 

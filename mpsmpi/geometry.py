@@ -10,6 +10,8 @@ particles (PND only) beyond them.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .kernels import DUMMY, FLUID, WALL
@@ -56,15 +58,18 @@ def initial_velocity(f: Fluid, pos):
         vel[:] = f.velocity
     if f.velocity_field is not None:
         vel += mode_velocity(pos, np.asarray(f.center), float(np.mean(f.semi_axes)),
-                             f.velocity_field.mode, f.velocity_field.amplitude)
+                             f.velocity_field.mode, f.velocity_field.amplitude,
+                             math.radians(f.velocity_field.angle))
     return vel
 
 
-def mode_velocity(pos, center, radius, mode, amplitude):
+def mode_velocity(pos, center, radius, mode, amplitude, angle=0.0):
     """Potential flow that starts surface mode n of a drop of radius R about ``center`` (m/s).
 
-    2D (Lamb 1932, the cylinder analogue of sec. 275): ``phi = (U R / n) (r/R)^n cos(n theta)``,
-    theta from the x axis; for n = 2, u = U/R (x, -y).
+    2D (Lamb 1932, the cylinder analogue of sec. 275): ``phi = (U R / n) (r/R)^n cos(n (theta - alpha))``,
+    theta from the x axis, ``angle`` alpha (rad) the direction of the first antinode; for n = 2
+    and alpha = 0, u = U/R (x, -y). With the complex potential ``w = (U R / n) (z e^{-i alpha} / R)^n``,
+    ``u - i v = dw/dz = U (z e^{-i alpha} / R)^(n-1) e^{-i alpha}``.
 
     3D (Lamb 1932, sec. 275, axisymmetric mode): ``phi = (U R / n) (r/R)^n P_n(cos theta)``
     with theta measured from the **x axis** (the drop is stretched along x at t = 0,
@@ -80,9 +85,15 @@ def mode_velocity(pos, center, radius, mode, amplitude):
         z = xi[:, 0] + 1j * xi[:, 1]
         # d/dx of Re(z^n) R/n = Re(z^(n-1)); d/dy = -Im(z^(n-1))
         zn1 = z ** (mode - 1)
+        if angle != 0.0:
+            # the turned mode (kept out of the aligned one, whose bits it would otherwise touch)
+            turn = complex(math.cos(angle), -math.sin(angle))
+            zn1 = (z * turn) ** (mode - 1) * turn
         vel[:, 0] = amplitude * zn1.real
         vel[:, 1] = -amplitude * zn1.imag
         return vel
+    if angle != 0.0:
+        raise ValueError("a turned mode is 2D only")
     _, grad = solid_harmonic(xi, mode)
     return amplitude / mode * grad
 

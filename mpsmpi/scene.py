@@ -241,6 +241,8 @@ VELOCITY_FIELD = Table("velocity_field", "an initial potential-flow velocity fie
     choice("kind", ("mode",), "mode", "a surface mode of a circle or ellipse"),
     integer("mode", 2, "the mode number n", ge=2),
     number("amplitude", doc="the mode's velocity at radius R", unit="m/s"),
+    number("angle", 0.0, "2D: the direction of the mode's first antinode from the x axis (turns the mode "
+           "off the lattice's axes)", unit="deg"),
 ), presence="switch")
 VelocityField = VELOCITY_FIELD.cls
 
@@ -457,6 +459,9 @@ def parse_scene(data: dict, path: str = "<memory>", text: str = "") -> Scene:
         if min(fhi[a] - flo[a] for a in range(dim)) < l0:
             raise SceneError(path, f"fluid[{k}]", f"is thinner than l0 = {l0:g} m: no particle would be made")
         vf = f.velocity_field
+        if vf is not None and vf.angle != 0.0 and dim != 2:
+            # the 3D mode is the axisymmetric one about x, whose deformation signal reads it there
+            raise SceneError(path, f"fluid[{k}].velocity_field.angle", "turns a 2D mode only (3D: 0)")
         if vf is not None:
             # the mode's wavelength along the surface, R the mean semi-axis (as geometry.mode_velocity)
             R = sum(f.semi_axes) / len(f.semi_axes)
@@ -515,13 +520,22 @@ def _fluid_bounds(f: Fluid):
 
 
 def set_dotted(data: dict, key: str, value) -> dict:
-    """Return a copy of ``data`` with ``key`` (e.g. ``surface_tension.sigma``) set."""
+    """Return a copy of ``data`` with ``key`` (e.g. ``surface_tension.sigma``, or
+    ``fluid[0].velocity_field.angle`` for a key of the first ``[[fluid]]``) set."""
     import copy
+    import re
 
     out = copy.deepcopy(data)
     node = out
     parts = key.split(".")
     for p in parts[:-1]:
+        item = re.fullmatch(r"(\w+)\[(\d+)\]", p)
+        if item:
+            blocks, k = node.get(item[1]), int(item[2])
+            if not isinstance(blocks, list) or k >= len(blocks):
+                raise KeyError(f"{key}: the scene has no {p}")
+            node = blocks[k]
+            continue
         node = node.setdefault(p, {})
         if not isinstance(node, dict):
             raise KeyError(f"{key}: {p} is not a table")
@@ -548,5 +562,9 @@ def load_scene(path, overrides: dict | None = None) -> Scene:
     """Read and validate a scene file; ``overrides`` maps dotted keys to values."""
     data, text = read_toml(path)
     for k, v in (overrides or {}).items():
-        data = set_dotted(data, k, v)
+        try:
+            data = set_dotted(data, k, v)
+        except KeyError as e:
+            # a --set naming a block the scene does not have: one line, the key named
+            raise SceneError(path, k, str(e.args[0]).split(": ", 1)[-1]) from None
     return parse_scene(data, str(path), text)

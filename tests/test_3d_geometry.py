@@ -1,6 +1,7 @@
 """3D geometry: lattice constants, filled shapes, walls with wall/dummy layers and
 normals, the 3D mode-n start velocity (issue 7, step 1)."""
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -230,3 +231,30 @@ def test_2d_mode_velocity_unchanged():
     v3 = mode_velocity(pos, np.zeros(2), 1.0, 3, 1.0)     # Re/Im of z^2
     z = pos[:, 0] + 1j * pos[:, 1]
     assert np.allclose(v3[:, 0], (z ** 2).real) and np.allclose(v3[:, 1], -(z ** 2).imag)
+
+
+def test_a_turned_2d_mode_is_the_aligned_one_rotated():
+    # velocity_field.angle = alpha: v_alpha(Q p) = Q v_0(p), Q the rotation by alpha
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-1, 1, (50, 2))
+    a = math.radians(45.0)
+    Q = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    for n in (2, 3, 4):
+        assert np.allclose(mode_velocity(p @ Q.T, np.zeros(2), 1.0, n, 0.7, a),
+                           mode_velocity(p, np.zeros(2), 1.0, n, 0.7) @ Q.T, atol=1e-14)
+    # angle 0 takes the aligned path: the same bits
+    assert np.array_equal(mode_velocity(p, np.zeros(2), 1.0, 2, 0.7, 0.0), mode_velocity(p, np.zeros(2), 1.0, 2, 0.7))
+
+
+def test_a_fluid_key_can_be_set_by_its_block_index_and_the_angle_is_2d_only():
+    with open("jobs/droplet_mode2.toml", "rb") as fh:
+        data = tomllib.load(fh)
+    turned = set_dotted(data, "fluid[0].velocity_field.angle", 45.0)
+    assert parse_scene(turned, "x.toml").fluids[0].velocity_field.angle == 45.0
+    assert parse_scene(data, "x.toml").fluids[0].velocity_field.angle == 0.0
+    with pytest.raises(KeyError, match=r"no fluid\[1\]"):
+        set_dotted(data, "fluid[1].velocity_field.angle", 45.0)
+    with open("jobs/3d/droplet_mode2.toml", "rb") as fh:
+        d3 = set_dotted(tomllib.load(fh), "fluid[0].velocity_field.angle", 45.0)
+    with pytest.raises(SceneError, match=r"velocity_field\.angle.*2D"):
+        parse_scene(d3, "x.toml")

@@ -241,6 +241,12 @@ def test_harmonic_moment_reads_the_relative_amplitude_of_a_perturbed_disc_and_ba
         assert relative_amplitude(harmonic_moment(disc, n), n, 2) == pytest.approx(0.02, rel=0.05)
     assert harmonic_moment(p[r <= 1 + 0.02 * np.cos(2 * th)], 2) == pytest.approx(
         deformation(p[r <= 1 + 0.02 * np.cos(2 * th)]))
+    # about a turned axis the moment reads the turned mode, and nothing of it on the x axis
+    a = np.radians(45.0)
+    for n in (2, 3):
+        turned = p[r <= 1 + 0.02 * np.cos(n * (th - a))]
+        assert relative_amplitude(harmonic_moment(turned, n, a), n, 2) == pytest.approx(0.02, rel=0.05)
+    assert abs(harmonic_moment(p[r <= 1 + 0.02 * np.cos(2 * (th - a))], 2)) < 1e-3
     g = np.arange(-1.1, 1.1, 0.03) + 0.015
     X, Y, Z = np.meshgrid(g, g, g)
     q = np.c_[X.ravel(), Y.ravel(), Z.ravel()]

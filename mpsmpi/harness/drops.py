@@ -184,19 +184,23 @@ def drop_reference(sc, out=None):
 
 
 def drop_signal(sc, out):
-    """(t, y) of the drop's mode: the per-step ``deformation`` diagnostic for mode 2,
-    else (2D) the frames' :func:`analysis.oscillation.harmonic_moment`."""
+    """(t, y) of the drop's mode: the per-step ``deformation`` diagnostic for mode 2 on
+    the x axis, else (2D) the frames' :func:`analysis.oscillation.harmonic_moment` about
+    the mode's own axis (``velocity_field.angle``: a turned mode's x-axis deformation
+    would also read the drift of its axis)."""
     from analysis.oscillation import harmonic_moment
     from ..output import open_diagnostics, open_frames
 
-    n = sc.fluids[0].velocity_field.mode
-    if n == 2:
+    vf = sc.fluids[0].velocity_field
+    if vf.mode == 2 and vf.angle == 0.0:
         d = open_diagnostics(out)
         return d.time.values, d.deformation.values
     if sc.dim != 2:
-        raise ValueError(f"no signal for mode {n} in 3D")
+        raise ValueError(f"no signal for mode {vf.mode} in 3D")
     fr = open_frames(out)
-    return fr.time.values, np.array([harmonic_moment(fr.position.values[k], n) for k in range(len(fr.time))])
+    alpha = math.radians(vf.angle)
+    return fr.time.values, np.array([harmonic_moment(fr.position.values[k], vf.mode, alpha)
+                                     for k in range(len(fr.time))])
 
 
 def windowed_fits(t, y, T_ref, periods):
@@ -385,26 +389,27 @@ def present(records, case):
     return any(r["case"] == case for r in records)
 
 
-def convergence_records(records, resolutions=tuple(PERIOD_TARGETS)):
-    """``droplet_convergence[model=csf]``: the fitted order p of the mode-2 period
-    error over ``resolutions`` (R/l0), per fit window; ``measured`` = p,
-    ``target`` = 1, passed iff p >= 1. Nothing while no input run has a record;
-    a failed record naming the missing ones while some have none."""
-    if not any(present(records, oscillation_case(2, N)) for N in resolutions):
+def convergence_records(records, resolutions=tuple(PERIOD_TARGETS), extra=""):
+    """``droplet_convergence[model=csf]`` (``extra`` = ``",angle=45"``: of the turned
+    drops): the fitted order p of the mode-2 period error over ``resolutions`` (R/l0),
+    per fit window; ``measured`` = p, ``target`` = 1, passed iff p >= 1. Nothing while
+    no input run has a record; a failed record naming the missing ones while some have none."""
+    if not any(present(records, oscillation_case(2, N, extra)) for N in resolutions):
         return []
+    case = CONVERGENCE_CASE[:-1] + extra + "]"
     out = []
     for k in FIT_PERIODS:
         q = f"order p of the mode-2 period error over R/l0 = {', '.join(map(str, resolutions))}, " \
             f"fit over the first {k} periods (passed: p >= 1)"
-        found = {N: find(records, oscillation_case(2, N), period_quantity(2, k)) for N in resolutions}
+        found = {N: find(records, oscillation_case(2, N, extra), period_quantity(2, k)) for N in resolutions}
         missing = [N for N, r in found.items() if r is None]
         if missing:
-            out.append(failed_record(CONVERGENCE_CASE, q, "no measured period at R/l0 = "
+            out.append(failed_record(case, q, "no measured period at R/l0 = "
                                      + ", ".join(map(str, missing))))
             continue
         errors = [found[N]["error"] for N in resolutions]
         p = convergence_order(resolutions, errors)
-        rec = record(CONVERGENCE_CASE, q, 1.0, p, p - 1.0, None,
+        rec = record(case, q, 1.0, p, p - 1.0, None,
                      derived_info(list(found.values()), errors=errors, resolutions=list(resolutions)))
         rec.update(target=1.0, passed=bool(p >= 1.0))
         if len({math.copysign(1, e) for e in errors}) > 1:
@@ -449,7 +454,12 @@ def equal_oh_records(records):
                               lambda b, t: (b["error"], t["error"], t["error"] - b["error"]), EQUAL_OH_TARGET)
 
 
-DERIVED = (convergence_records, dt_half_records, equal_oh_records)
+def turned_convergence_records(records):
+    """``droplet_convergence[model=csf,angle=45]``: :func:`convergence_records` of the turned drops."""
+    return convergence_records(records, extra=f",angle={TURNED_ANGLE}")
+
+
+DERIVED = (convergence_records, turned_convergence_records, dt_half_records, equal_oh_records)
 
 
 # ---------------------------------------------------------------------------- the cases
@@ -463,7 +473,20 @@ def _mode2(N):
                 {"l0": DROP_RADIUS / N})
 
 
-OSCILLATION_CASES = [_mode2(N) for N in PERIOD_TARGETS] + [
+# the same drops with the mode turned off the lattice's axes, at 45 deg (antinodes on the diagonals):
+# the aligned mode's nodes fall where the column rule's rows below a column top sit, so the aligned
+# records partly measure that alignment (docs/journal/convergence.md 19.2); the turned records hold the
+# same targets and have their own order (``droplet_convergence[model=csf,angle=45]``)
+TURNED_ANGLE = 45
+
+
+def _mode2_turned(N):
+    return Case(oscillation_case(2, N, f",angle={TURNED_ANGLE}"), "jobs/droplet_mode2.toml", period_quantity(2, 2),
+                lambda c, s, o, N=N: drop_records(c, s, o, target=PERIOD_TARGETS[N]),
+                {"l0": DROP_RADIUS / N, "fluid[0].velocity_field.angle": float(TURNED_ANGLE)})
+
+
+OSCILLATION_CASES = [_mode2(N) for N in PERIOD_TARGETS] + [_mode2_turned(N) for N in PERIOD_TARGETS] + [
     Case(oscillation_case(3, 20), "jobs/droplet_mode3.toml", period_quantity(3, 2),
          lambda c, s, o: drop_records(c, s, o, target=0.03)),
     Case(DT_HALF_CASE, "jobs/droplet_mode2.toml", period_quantity(2, 2),
