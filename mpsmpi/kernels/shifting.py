@@ -26,43 +26,82 @@ capped at ``max_shift`` (m).
 import math
 
 import numba as nb
+import numpy as np
 
-from .operators import add_along_pair, clear_row, distance2, masked_pair_weight
+from .operators import clear_row, coordinates, offset_from, store_row, weight, weight_cutoff2
+
+
+@nb.njit(cache=True, inline="always")
+def _concentration_gradient(pos, kind, ptr, idx, re, coef, mask, sel, out, d):
+    cut2 = weight_cutoff2(re)
+    for i in range(len(ptr) - 1):
+        if not clear_row(out, i, sel):
+            continue
+        x, y, z = coordinates(pos, i, d)
+        # the sums start from 0, as out_i did (0 + t is t): the same bits as adding into out
+        g0 = g1 = g2 = 0.0
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            if not mask[kind[j]]:
+                continue
+            dx, dy, dz, r2 = offset_from(pos, j, x, y, z, d)
+            if r2 >= cut2:
+                continue         # w = 0 for certain
+            w = weight(np.sqrt(r2), re)
+            if w == 0.0:
+                continue
+            f = coef * w / r2
+            g0 += f * dx
+            g1 += f * dy
+            g2 += f * dz
+        store_row(out, i, g0, g1, g2)
 
 
 @nb.njit(cache=True)
 def concentration_gradient(pos, kind, ptr, idx, re, coef, mask, sel, out):
     """out_i = coef * sum_j r_ij/|r_ij|^2 w(|r_ij|) over masked neighbours within re
-    (coef = 2d/n0 gives <grad C>_i, 1/m); 0 where ``sel`` is false."""
+    (coef = 2d/n0 gives <grad C>_i, 1/m); 0 where ``sel`` is false.
+
+    The sums are local scalars and the dimension a literal (as in kernels/operators.py):
+    the former per-pair stores into ``out`` ran this 3-4x slower in 3D (session s23-perf3)."""
+    d = pos.shape[1]
+    if d == 2:
+        _concentration_gradient(pos, kind, ptr, idx, re, coef, mask, sel, out, 2)
+    elif d == 3:
+        _concentration_gradient(pos, kind, ptr, idx, re, coef, mask, sel, out, 3)
+    else:
+        _concentration_gradient(pos, kind, ptr, idx, re, coef, mask, sel, out, d)
+
+
+@nb.njit(cache=True, inline="always")
+def _velocity_spread(pos, vel, kind, ptr, idx, re, mask, sel, out, d):
+    r2max = re * re
     for i in range(len(ptr) - 1):
-        if not clear_row(out, i, sel):
+        out[i] = 0.0
+        if not sel[i]:
             continue
+        x, y, z = coordinates(pos, i, d)
+        u, v, w = coordinates(vel, i, d)
+        best = 0.0
         for p in range(ptr[i], ptr[i + 1]):
             j = idx[p]
-            r2, w = masked_pair_weight(pos, kind, mask, re, i, j)
-            if w == 0.0:
+            if not mask[kind[j]] or offset_from(pos, j, x, y, z, d)[3] >= r2max:
                 continue
-            add_along_pair(pos, i, j, coef * w / r2, out)
+            s = offset_from(vel, j, u, v, w, d)[3]
+            best = max(best, s)
+        out[i] = math.sqrt(best)
 
 
 @nb.njit(cache=True)
 def velocity_spread(pos, vel, kind, ptr, idx, re, mask, sel, out):
     """out_i = max_j |u_j - u_i| over masked neighbours within re (m/s); 0 where unselected."""
     d = pos.shape[1]
-    for i in range(len(ptr) - 1):
-        out[i] = 0.0
-        if not sel[i]:
-            continue
-        best = 0.0
-        for p in range(ptr[i], ptr[i + 1]):
-            j = idx[p]
-            if not mask[kind[j]] or distance2(pos, i, j) >= re * re:
-                continue
-            s = 0.0
-            for a in range(d):
-                s += (vel[j, a] - vel[i, a]) ** 2
-            best = max(best, s)
-        out[i] = math.sqrt(best)
+    if d == 2:
+        _velocity_spread(pos, vel, kind, ptr, idx, re, mask, sel, out, 2)
+    elif d == 3:
+        _velocity_spread(pos, vel, kind, ptr, idx, re, mask, sel, out, 3)
+    else:
+        _velocity_spread(pos, vel, kind, ptr, idx, re, mask, sel, out, d)
 
 
 @nb.njit(cache=True)
