@@ -37,9 +37,10 @@ def test_list_is_complete_when_the_capacity_guess_is_short():
 
 def test_list_sized_by_a_previous_fill_is_the_same_list_in_one_scan(monkeypatch):
     """``fill`` (entries per particle of an earlier list) sizes the buffers:
-    the lists are those of the density guess, and a right fill needs one scan
-    where the short guess needed two; a fill that is too small still gives
-    the whole list (a second scan)."""
+    the lists are those of the density guess and a right fill needs one scan;
+    a fill that is too small, or the short density guess alone, still gives
+    the whole list, each row completed once: a full buffer stops the scan at
+    its row, grows, and the scan goes on from there (it used to scan twice)."""
     import mpsmpi.kernels.neighbours as nbmod
 
     rng = np.random.default_rng(6)
@@ -48,14 +49,20 @@ def test_list_sized_by_a_previous_fill_is_the_same_list_in_one_scan(monkeypatch)
         gid = rng.permutation(len(pos))
         ref = build_neighbour_list(pos, gid, 1900, 0.06, inner=0.03)
         fill = (len(ref[1]) / 1900, len(ref[3]) / 1900)
-        scans = []
+        rows = []
         orig = nbmod._scan
-        monkeypatch.setattr(nbmod, "_scan", lambda *a: scans.append(1) or orig(*a))
-        for f, n_scans in ((fill, 1), ((0.1 * fill[0], 0.1 * fill[1]), 2), (None, 2)):
-            scans.clear()
+
+        def counted(*a):
+            stop, k = orig(*a)
+            rows.append(stop - a[-1])        # the rows this call completed
+            return stop, k
+
+        monkeypatch.setattr(nbmod, "_scan", counted)
+        for f, one_call in ((fill, True), ((0.1 * fill[0], 0.1 * fill[1]), False), (None, False)):
+            rows.clear()
             got = build_neighbour_list(pos, gid, 1900, 0.06, inner=0.03, fill=f)
             assert all(np.array_equal(a, b) for a, b in zip(got, ref)), (d, f)
-            assert len(scans) == n_scans, (d, f, len(scans))
+            assert sum(rows) == 1900 and (len(rows) == 1) == one_call, (d, f, rows)
         monkeypatch.setattr(nbmod, "_scan", orig)
 
 
@@ -98,21 +105,23 @@ def _filtered(pos, ptr, idx, n_own, radius, keep=None):
 def test_a_short_list_in_the_order_of_a_long_one_is_the_long_one_filtered():
     """``order_cell``: the list within a short cutoff, searched on its own cells, comes in the
     order of the list at the long radius (every kernel's sum the same to the bit), its sub-lists
-    too; with halo rows (n_own < n), unsorted input, and with the caller's cell sort."""
+    too; with halo rows (n_own < n: the counting sort) and without (every row listed: the
+    symmetric list's transpose), unsorted input, and with the caller's cell sort."""
     from mpsmpi.kernels.neighbours import cell_order
 
     rng = np.random.default_rng(8)
     for d in (2, 3):
         pos = _clustered(rng, d)
         gid = rng.permutation(len(pos))
-        long = build_neighbour_list(pos, gid, 1900, 0.09)
-        # 0.04: searched on its own cells and counting-sorted; 0.06: searched on the long cells
-        for cut in (0.04, 0.06):
-            short = build_neighbour_list(pos, gid, 1900, cut, inner=(0.02, 0.03), order_cell=0.09)
-            for k, r in enumerate((cut, 0.02, 0.03)):
-                want = _filtered(pos, long[0], long[1], 1900, r)
-                got = [short[2 * k + 1][short[2 * k][i]:short[2 * k][i + 1]] for i in range(1900)]
-                assert all(np.array_equal(a, b) for a, b in zip(got, want)), (d, cut, r)
+        for n_own in (1900, len(pos)):
+            long = build_neighbour_list(pos, gid, n_own, 0.09)
+            # 0.04: searched on its own cells and sorted; 0.06: searched on the long cells
+            for cut in (0.04, 0.06):
+                short = build_neighbour_list(pos, gid, n_own, cut, inner=(0.02, 0.03), order_cell=0.09)
+                for k, r in enumerate((cut, 0.02, 0.03)):
+                    want = _filtered(pos, long[0], long[1], n_own, r)
+                    got = [short[2 * k + 1][short[2 * k][i]:short[2 * k][i + 1]] for i in range(n_own)]
+                    assert all(np.array_equal(a, b) for a, b in zip(got, want)), (d, n_own, cut, r)
         # particles in the long grid's cell order, that order passed as cells
         keys, ncell, order = cell_order(pos, gid, 0.09)
         sp, sg = pos[order], gid[order]

@@ -63,23 +63,23 @@ def _cell_keys(pos, gid, inv_cell):
 
 @nb.njit(cache=True, inline="always")
 def _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-            mid2, ptr_mid, idx_mid, d):
+            mid2, ptr_mid, idx_mid, span, start, d):
     cap, cap_in, cap_mid = len(idx), len(idx_in), len(idx_mid)
     cc = np.empty(d, np.int64)
     off = np.zeros(d, np.int64)
-    nnz = 0
-    nnz_in = 0
-    nnz_mid = 0
-    for i in range(n_own):
+    nnz = ptr[start]
+    nnz_in = ptr_in[start]
+    nnz_mid = ptr_mid[start]
+    for i in range(start, n_own):
         k = keys[i]
         for a in range(d):
             cc[a] = k % ncell[a]
             k //= ncell[a]
         xi, yi, zi = coordinates(pos, i, d)
         for a in range(1, d):
-            off[a] = -1
+            off[a] = -span
         while True:
-            # the cells (x-1, x, x+1) of one row are contiguous in the sorted arrays
+            # the cells (x-span .. x+span) of one row are contiguous in the sorted arrays
             inside = True
             kk = 0
             for a in range(d - 1, 0, -1):
@@ -90,82 +90,93 @@ def _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, p
                 kk = kk * ncell[a] + c
             if inside:
                 kk = kk * ncell[0] + cc[0]
-                lo = cell_start[kk - 1] if cc[0] > 0 else cell_start[kk]
-                hi = cell_start[kk + 2] if cc[0] + 1 < ncell[0] else cell_start[kk + 1]
+                lo = cell_start[kk - min(span, cc[0])]
+                hi = cell_start[kk + 1 + min(span, ncell[0] - 1 - cc[0])]
                 for t in range(lo, hi):
                     r2 = offset_from(spos, t, xi, yi, zi, d)[3]
                     if r2 >= cutoff2:
                         continue
                     j = order[t]
                     if j != i:
-                        if nnz < cap:
-                            idx[nnz] = j
+                        if nnz == cap:
+                            return i, 0
+                        idx[nnz] = j
                         nnz += 1
                         if r2 < mid2:
-                            if nnz_mid < cap_mid:
-                                idx_mid[nnz_mid] = j
+                            if nnz_mid == cap_mid:
+                                return i, 2
+                            idx_mid[nnz_mid] = j
                             nnz_mid += 1
                         if r2 < inner2:
-                            if nnz_in < cap_in:
-                                idx_in[nnz_in] = j
+                            if nnz_in == cap_in:
+                                return i, 1
+                            idx_in[nnz_in] = j
                             nnz_in += 1
             a = 1
             while a < d:
                 off[a] += 1
-                if off[a] <= 1:
+                if off[a] <= span:
                     break
-                off[a] = -1
+                off[a] = -span
                 a += 1
             if a >= d:
                 break
         ptr[i + 1] = nnz
         ptr_in[i + 1] = nnz_in
         ptr_mid[i + 1] = nnz_mid
-    return nnz, nnz_in, nnz_mid
+    return n_own, -1
 
 
 @nb.njit(cache=True)
 def _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-          mid2, ptr_mid, idx_mid):
+          mid2, ptr_mid, idx_mid, span=1, start=0):
     """One pass over the owned particles (in local order) writing the
     candidates within the cutoff to ``idx``, those within the inner radius
     to ``idx_in`` and those within a second one to ``idx_mid`` (a squared
-    radius < 0: no such sub-list). Returns the entries needed: if larger than
-    the capacity of a buffer nothing beyond its capacity was written and the
-    caller calls again with room enough. (The body takes the dimension as a
-    literal: compile-time branches, as in kernels/operators.py.)"""
+    radius < 0: no such sub-list). The candidates are the particles of the
+    (2 span + 1)^d cells about each one's own (span 1: cells of side >= the
+    cutoff; 2: of half of it). Rows ``start`` on (the rows before and
+    ``ptr*[:start + 1]`` as a call that stopped there left them); returns the
+    row at which a buffer ran full and which (0 ``idx``, 1 ``idx_in``, 2
+    ``idx_mid``; that row's entries not written: the caller grows the buffer
+    and calls again from that row), or ``(n_own, -1)`` when done. Why
+    not count on and scan again: a second scan cost as much as the first (the
+    height fit's list in 3D, whose points are a shell, holds twice the ball's
+    share of its candidates, so its estimate was short every step). (The
+    body takes the dimension as a literal: compile-time branches, as in
+    kernels/operators.py.)"""
     d = spos.shape[1]
     if d == 2:
         return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                       mid2, ptr_mid, idx_mid, 2)
+                       mid2, ptr_mid, idx_mid, span, start, 2)
     if d == 3:
         return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                       mid2, ptr_mid, idx_mid, 3)
+                       mid2, ptr_mid, idx_mid, span, start, 3)
     return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                   mid2, ptr_mid, idx_mid, d)
+                   mid2, ptr_mid, idx_mid, span, start, d)
 
 
 @nb.njit(cache=True)
-def _candidates(keys, n_own, ncell, cell_start):
-    """Total number of candidates (particles in the 3^d cells) of the owned particles."""
+def _candidates(keys, n_own, ncell, cell_start, span=1):
+    """Total number of candidates (particles in the (2 span + 1)^d cells) of the owned particles."""
     d = len(ncell)
     total = 0
     for i in range(n_own):
         k = keys[i]
         c0 = k % ncell[0]
         rest = k // ncell[0]
-        lo_x = max(c0 - 1, 0)
-        hi_x = min(c0 + 1, ncell[0] - 1)
+        lo_x = max(c0 - span, 0)
+        hi_x = min(c0 + span, ncell[0] - 1)
         if d == 1:
             total += cell_start[rest * ncell[0] + hi_x + 1] - cell_start[rest * ncell[0] + lo_x]
             continue
         c1 = rest % ncell[1]
         c2 = rest // ncell[1]
-        for o2 in range(-1, 2) if d == 3 else range(0, 1):
+        for o2 in range(-span, span + 1) if d == 3 else range(0, 1):
             z = c2 + o2
             if z < 0 or (d == 3 and z >= ncell[2]):
                 continue
-            for o1 in range(-1, 2):
+            for o1 in range(-span, span + 1):
                 y = c1 + o1
                 if y < 0 or y >= ncell[1]:
                     continue
@@ -185,6 +196,7 @@ def _cell_table(skey, n_cells):
 
 
 # expected fill of the candidate cells: the ball's share of the 3^d cells of side = radius
+# (of the (2 span + 1)^d cells of side radius / span, the same share)
 _BALL_SHARE = {1: 2 / 3, 2: np.pi / 9, 3: 4 * np.pi / 81}
 
 
@@ -214,7 +226,7 @@ def build_neighbour_list(pos, gid, n_own, cutoff, inner=None, fill=None, cells=N
     of a previous call on a similar set (the stepper's last step), which sizes
     the buffers when it asks for more than the density estimate: in 3D that
     estimate is 16-25 % short on the dam break (wall and dummy layers), and a
-    short buffer costs a second full scan.
+    short buffer is grown (copied) during the scan.
 
     ``cells``: ``cell_order(pos, gid, cutoff)`` of these very particles when
     the caller has it and they are already in that order (the stepper's
@@ -242,15 +254,22 @@ def build_neighbour_list(pos, gid, n_own, cutoff, inner=None, fill=None, cells=N
     (R/l0 = 20) the sort's way takes half the time of the long cells', at
     1.56 (R/l0 = 10) the long cells' way is the faster.
     """
-    if order_cell is not None and order_cell > 2.0 * cutoff:
-        return _in_order_of(pos, gid, n_own, cutoff, inner, fill, cells, order_cell)
-    cell = cutoff if order_cell is None else max(order_cell, cutoff)
-    pos = np.ascontiguousarray(pos, dtype=np.float64)
-    d = pos.shape[1]
-    n = len(pos)
     radii = () if inner is None else tuple(inner) if np.ndim(inner) else (inner,)
     if len(radii) > 2:
         raise ValueError(f"at most two sub-list radii, got {len(radii)}")
+    if order_cell is not None and order_cell > 2.0 * cutoff:
+        return _in_order_of(pos, gid, n_own, cutoff, radii, fill, cells, order_cell)
+    cell = cutoff if order_cell is None else max(order_cell, cutoff)
+    return _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, 1)
+
+
+def _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, span):
+    """``build_neighbour_list``'s lists within ``cutoff`` and ``radii`` (m), searched on the
+    grid of side ``cell`` (>= cutoff / span) over the (2 span + 1)^d cells about each
+    particle's, each row in that grid's (cell, gid) order (``cells``: as there)."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    d = pos.shape[1]
+    n = len(pos)
     if n == 0 or n_own == 0:
         z = (np.zeros(n_own + 1, np.int64), np.zeros(0, IDX))
         return z * (1 + len(radii))
@@ -265,21 +284,28 @@ def build_neighbour_list(pos, gid, n_own, cutoff, inner=None, fill=None, cells=N
         skeys = keys
         spos = pos
     cell_start = _cell_table(skeys, int(np.prod(ncell)))
-    # capacity: the ball's share of the candidates, with a margin; one more pass if it was short
-    expect = _BALL_SHARE[d] * _candidates(keys, n_own, ncell, cell_start) * (cutoff / cell) ** d
+    # capacity: the ball's share of the candidates, with a margin (the scan grows a short buffer)
+    expect = _BALL_SHARE[d] * _candidates(keys, n_own, ncell, cell_start, span) * (3 * cutoff / ((2 * span + 1) * cell)) ** d
     caps = [int(1.15 * expect) + 64] + [int(1.15 * expect * (r / cutoff) ** d) + 64 for r in radii]
     if fill is not None:
         caps = [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps, fill)] + caps[len(fill):]
     caps += [0] * (3 - len(caps))
     r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
     ptrs = [np.zeros(n_own + 1, np.int64) for _ in range(3)]
+    bufs = [np.empty(c, IDX) for c in caps]
+    start = 0
     while True:
-        bufs = [np.empty(c, IDX) for c in caps]
-        nnz = _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff, r2[0],
-                    ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2], bufs[2])
-        if all(k <= c for k, c in zip(nnz, caps)):
+        start, k = _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff, r2[0],
+                         ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2], bufs[2], span, start)
+        if k < 0:
             break
-        caps = list(nnz)
+        # buffer k ran full at row ``start``: it grows to its fill so far extrapolated over all
+        # the rows, with a margin (at least doubled), and the scan goes on from that row
+        used = ptrs[k][start]
+        grown = np.empty(max(2 * len(bufs[k]) + 64, int(1.15 * used * n_own / max(start, 1)) + 64), IDX)
+        grown[:used] = bufs[k][:used]
+        bufs[k] = grown
+    nnz = [ptrs[k][n_own] for k in range(3)]
     # views: the unused margin (<= 15 % of the list, typically) is cheaper than a copy
     out = []
     for k in range(1 + len(radii)):
@@ -316,19 +342,51 @@ def _rows_in_order(ptr, idx, rank, order):
         start = count[v]
 
 
-def _in_order_of(pos, gid, n_own, cutoff, inner, fill, cells, order_cell):
+@nb.njit(cache=True)
+def _symmetric_rows_in_order(ptr, idx, order):
+    """The rows of a symmetric CSR list (every particle has a row, and j is in
+    row i exactly when i is in row j) with each row's entries in ascending rank
+    (``order``: the particles in ascending rank): the rows j are walked in
+    ascending rank and j dealt to the rows of its own entries, so each row
+    receives its entries in ascending rank. One pass of the counting sort's two
+    (``_rows_in_order``, whose first pass is this transpose and, on a symmetric
+    list, returns the list itself). Returns the new index array."""
+    out = np.empty_like(idx)
+    cursor = ptr[:-1].copy()
+    for v in range(len(order)):
+        j = order[v]
+        for e in range(ptr[j], ptr[j + 1]):
+            i = idx[e]
+            out[cursor[i]] = j
+            cursor[i] += 1
+    return out
+
+
+def _in_order_of(pos, gid, n_own, cutoff, radii, fill, cells, order_cell):
     """``build_neighbour_list`` searched on cells of side ``cutoff``, its rows
-    in the (cell, gid) order of the grid of side ``order_cell``."""
+    in the (cell, gid) order of the grid of side ``order_cell``.
+
+    Without halo copies (every particle owned: one rank) the list is symmetric,
+    its distance tests being (r_j - r_i)^2 = (r_i - r_j)^2 to the bit (a
+    difference changes sign exactly), so its rows are put in order by one
+    transpose (``_symmetric_rows_in_order``); with halo copies, whose rows are
+    not listed, by the counting sort. As the rows are sorted afterwards, the
+    search runs on cells of half the cutoff (the 5^d cells about a particle's
+    hold 0.58 of the candidates of the 3^d cells of side cutoff in 3D, 0.69 in
+    2D)."""
     n = len(pos)
     if n == 0 or n_own == 0:
-        return build_neighbour_list(pos, gid, n_own, cutoff, inner, fill)
+        return _search(pos, gid, n_own, cutoff, radii, fill, None, cutoff, 1)
     if cells is not None:
         order = np.arange(n, dtype=np.int64)      # already in that order
     else:
         order = cell_order(np.ascontiguousarray(pos, dtype=np.float64), gid, order_cell)[2].astype(np.int64)
+    lists = _search(pos, gid, n_own, cutoff, radii, fill, None, 0.5 * cutoff, 2)
+    if n_own == n:
+        return tuple(lists[k] if k % 2 == 0 else _symmetric_rows_in_order(lists[k - 1], lists[k], order)
+                     for k in range(len(lists)))
     rank = np.empty(n, np.int64)
     rank[order] = np.arange(n, dtype=np.int64)
-    lists = build_neighbour_list(pos, gid, n_own, cutoff, inner, fill)
     for k in range(0, len(lists), 2):
         _rows_in_order(lists[k], lists[k + 1], rank, order)
     return lists
