@@ -248,11 +248,15 @@ def build_neighbour_list(pos, gid, n_own, cutoff, inner=None, fill=None, cells=N
     long one, so every neighbour sum is the same to the bit. Up to
     order_cell = 2 cutoff the search runs on the long grid's cells (its
     distance tests are the long list's, its writes the short one's); beyond,
-    on cells of side ``cutoff``, the rows then put in that order by one
-    counting sort over all entries (``_rows_in_order``). Measured on the 3D
-    drop (docs/journal/3d.md, session s22-d3b): at order_cell / cutoff = 2.5
-    (R/l0 = 20) the sort's way takes half the time of the long cells', at
-    1.56 (R/l0 = 10) the long cells' way is the faster.
+    on cells of half the cutoff, the rows then put in that order by one
+    transpose of the symmetric list on one rank (``_symmetric_rows_in_order``)
+    or one counting sort over all entries with halo rows (``_rows_in_order``).
+    Measured on the 3D drop (docs/journal/3d.md, session s22-d3b): at
+    order_cell / cutoff = 2.5 (R/l0 = 20) the sort's way takes half the time
+    of the long cells', at 1.56 (R/l0 = 10) the long cells' way is the faster;
+    with the transpose and the half cells (session s23-perf3) the two ways
+    take the same time at 1.56 (31 ms a step, 1 rank, loaded host), and at
+    2.5 the sort's way 183 ms against 370 with the counting sort.
     """
     radii = () if inner is None else tuple(inner) if np.ndim(inner) else (inner,)
     if len(radii) > 2:
