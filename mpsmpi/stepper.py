@@ -49,7 +49,7 @@ from .kernels.advance import explicit_update, pressure_update
 from .kernels.neighbours import build_neighbour_list, cell_order
 from .kernels.ppe_rows import number_rows, rhs_and_guess, system_rows
 from .kernels.operators import gradient_scalar_rows, number_density
-from .kernels.statistics import max_fluid_speed2, step_statistics
+from .kernels.statistics import max_displacement2, max_fluid_speed2, step_statistics
 from .moving_wall import MovingWalls
 from .parallel.halo import HaloPlan, migrate
 from .parallel.reducer import Reducer
@@ -92,6 +92,14 @@ def min_shift_pressure_gradient(state, grad):
                          state.pressure, ctx.re_pnd, state.dim / ctx.n0, MASK_FLUID_WALL, True, grad)
 
 
+class KeptList(NamedTuple):
+    """A neighbour list kept over steps (``[kernel] keep_skin``): the halo plan and the
+    lists of its build, and the owned positions then (m)."""
+    plan: HaloPlan
+    lists: tuple
+    pos: np.ndarray
+
+
 class Simulation:
     """A scene's particles on this rank, stepped in time."""
 
@@ -104,12 +112,18 @@ class Simulation:
         self.effects = build_effects(scene, self.ctx)
         # the main list's radius: every effect's radius but the reach read only between surface
         # particles (the height fit's, Effect.surface_radius), which has its own list (StepState.surface_list)
-        self.r_list = max([self.ctx.re_pnd, self.ctx.re_lap] + [e.radius for e in self.effects]) + self.ctx.skin
+        # [kernel] keep_skin: the list kept over steps reaches this much further (m; 0: a list every step)
+        self.keep_skin = scene.kernel.keep_skin * scene.l0
+        skin = self.ctx.skin + self.keep_skin
+        self.r_list = max([self.ctx.re_pnd, self.ctx.re_lap] + [e.radius for e in self.effects]) + skin
         # the halo width and the cell side of the particles' order and of every list's order: the
         # longest reach + skin. The order stays that of one list at this radius (so the sums do not
         # change when the height fit's reach moves to its own list; docs/journal/3d.md, session s22-d3b)
-        self.r_halo = max(self.r_list, max([e.surface_radius for e in self.effects], default=0.0) + self.ctx.skin)
-        self.r_lap = self.ctx.re_lap + self.ctx.skin   # the Laplacian's sub-list (when shorter than the list)
+        self.r_halo = max(self.r_list, max([e.surface_radius for e in self.effects], default=0.0) + skin)
+        self.r_lap = self.ctx.re_lap + skin   # the Laplacian's sub-list (when shorter than the list)
+        self.r_pnd = self.ctx.re_pnd + skin   # the short operators' sub-list
+        self._kept = None                # with keep_skin: the kept list (KeptList), None: build at the next step
+        self.list_builds = 0             # steps that built their neighbour list (all of them without keep_skin)
         self._cells = None               # this step's cell_order of the sorted particles, when it was taken
         pos, vel, kind, normal = build_particles(scene)
         gid = np.arange(len(pos), dtype=np.int64)
@@ -155,6 +169,7 @@ class Simulation:
         bit-identical to this one (without reuse every step does both anyway)."""
         if self.scene.pressure.preconditioner_reuse_steps:
             self._unsorted = self.scene.pressure.preconditioner_reuse_steps
+        self._kept = None                # a resumed run builds its list at its first step: so does this one
 
     def stage_names(self):
         """Every stage whose wall time the diagnostics carry (``time_<stage>``)."""
@@ -196,15 +211,18 @@ class Simulation:
     def step(self):
         """Advance by one time step (collective); returns dt (s)."""
         self.stage.reset(self.stage_names())
-        with self.stage("migrate"):
-            self._migrate()
         with self.stage("neighbour"):
-            self._cell_order()
+            build = self._list_due()
+        if build:
+            with self.stage("migrate"):
+                self._migrate()
+            with self.stage("neighbour"):
+                self._cell_order()
         dt = self.time_step()
         with self.stage("halo"):
-            st = self._step_state(dt)
+            st = self._step_state(dt, build)
         with self.stage("neighbour"):
-            self._neighbour_list(st)
+            self._neighbour_list(st, build)
         if self.needs_surface_n:
             with self.stage("surface_detection"):
                 self._surface_at_start(st)
@@ -266,30 +284,52 @@ class Simulation:
         else:
             self._unsorted += 1
 
-    def _step_state(self, dt):
-        """The step's local arrays: the owned particles and their halo copies within the list radius."""
-        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo)
+    def _list_due(self):
+        """Whether this step builds its neighbour list (collective with ``keep_skin``): always
+        without ``keep_skin``; with it, when there is no kept list, at a rebalancing step, or
+        when a particle has moved more than keep_skin / 2 since the build (then no pair that
+        was beyond r + skin + keep_skin at the build can have come within r + skin, the
+        reach one list must hold for a whole step). Between builds the particles keep
+        their rank, order and halo plan, so the kept list's indices stay theirs."""
+        if not self.keep_skin:
+            return True
+        every = self.scene.parallel.rebalance_every
+        due = (self._kept is None or len(self._kept.pos) != self.parts.n
+               or bool(every and self.step_no % every == 0 and self.step_no))
+        moved = 0.0 if due else math.sqrt(max_displacement2(self.parts.pos, self._kept.pos))
+        return self.reducer.max(float("inf") if due else moved) > 0.5 * self.keep_skin
+
+    def _step_state(self, dt, build=True):
+        """The step's local arrays: the owned particles and their halo copies within the list
+        radius (between builds of a kept list, the copies its halo plan names)."""
+        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo) if build else self._kept.plan
         halo = plan.gather(self.parts)
         return StepState(self.parts, halo, plan, dt, self.ctx, self.reducer)
 
-    def _neighbour_list(self, st):
+    def _neighbour_list(self, st, build=True):
         """One neighbour list at r^n (the largest radius + skin), its re_pnd + skin
         sub-list and, when the list reaches further (a longer-range effect), its
         re_lap + skin sub-list (the Laplacian's operators then scan 0.6 of the
         entries on the CSF drop), all in the (cell, gid) order of cells of side
         ``r_halo``. When an effect reads further between surface particles only
         (``surface_radius``), the positions are kept for its own list
-        (``StepState.surface_list``)."""
-        ctx = self.ctx
-        radii = (ctx.re_pnd + ctx.skin,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
-        cells = self._cells if len(st.pos) == st.n_own else None
-        self._cells = None               # one step's sort, used once
-        lists = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list, radii, self._list_fill, cells,
-                                     order_cell=self.r_halo)
+        (``StepState.surface_list``). With ``keep_skin`` every radius is longer by it
+        and, between builds, the step takes the kept lists (``_list_due``)."""
+        if build:
+            radii = (self.r_pnd,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
+            cells = self._cells if len(st.pos) == st.n_own else None
+            self._cells = None               # one step's sort, used once
+            lists = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list, radii, self._list_fill, cells,
+                                         order_cell=self.r_halo)
+            self._list_fill = tuple(len(i) / max(st.n_own, 1) for i in lists[1::2])
+            self.list_builds += 1
+            if self.keep_skin:
+                self._kept = KeptList(st.plan, lists, st.pos[:st.n_own].copy())
+        else:
+            lists = self._kept.lists
         st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = lists[:4]
         if len(lists) > 4:
             st.ptr_lap, st.idx_lap = lists[4:]
-        self._list_fill = tuple(len(i) / max(st.n_own, 1) for i in lists[1::2])
         st.order_cell = self.r_halo
         if self.r_halo > self.r_list:
             st.pos_n = st.pos.copy()     # the explicit stage moves st.pos in place

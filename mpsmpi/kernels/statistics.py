@@ -12,6 +12,20 @@ from . import FLUID
 
 
 @nb.njit(cache=True)
+def max_displacement2(pos, pos0):
+    """max |r_i - r0_i|^2 over every row (m^2; 0 if there are none): how far any particle
+    moved since ``pos0`` (the kept neighbour list's build, ``[kernel] keep_skin``)."""
+    best = 0.0
+    for i in range(pos.shape[0]):
+        s = 0.0
+        for a in range(pos.shape[1]):
+            s += (pos[i, a] - pos0[i, a]) ** 2
+        if s > best:
+            best = s
+    return best
+
+
+@nb.njit(cache=True)
 def max_fluid_speed2(vel, kind):
     """max |u_i|^2 over the fluid particles (m^2/s^2; 0 if there are none)."""
     d = vel.shape[1]
