@@ -96,6 +96,17 @@ def test_the_drop_with_the_height_fit_s_own_list_agrees_between_1_and_2_ranks(sc
 
 @pytest.mark.mpi(min_size=2)
 @pytest.mark.slow
+def test_the_kept_neighbour_list_agrees_between_1_and_2_ranks():
+    """``[kernel] keep_skin``: between builds every rank keeps its particles, their order and
+    its halo plan; the build is a collective decision on the largest move, so both runs
+    rebuild at the same steps and their sums keep the rank-independent (cell, gid) order."""
+    sc = load_scene("jobs/droplet_oscillation.toml", {"kernel.keep_skin": 0.3})
+    par, ser = compare_rank_counts(sc, 40)
+    assert par.list_builds == ser.list_builds and 1 < par.list_builds < 40
+
+
+@pytest.mark.mpi(min_size=2)
+@pytest.mark.slow
 @pytest.mark.parametrize("depth", ["fit", "fit_tops", "area_radius"])
 def test_the_interface_depth_read_off_the_fit_agrees_between_1_and_2_ranks(depth):
     """``interface_depth = "fit_tops"`` averages the column tops' offset over every rank and
