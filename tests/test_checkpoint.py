@@ -237,16 +237,19 @@ def _interrupt_and_resume_matches(monkeypatch, d, comm, over=None):
 # with preconditioner reuse the run sets up afresh (and re-sorts) right after each
 # checkpoint, as the resumed run does at its first step
 REUSE = {"pressure.preconditioner_reuse_steps": 7}
+# with a kept neighbour list the run builds its list right after each checkpoint, as the
+# resumed run does at its first step
+KEEP = {"kernel.keep_skin": 0.3}
 
 
-@pytest.mark.parametrize("over", [{}, REUSE], ids=["plain", "reuse"])
+@pytest.mark.parametrize("over", [{}, REUSE, KEEP], ids=["plain", "reuse", "keep"])
 @pytest.mark.slow
 def test_interrupted_run_resumes_bit_identical(monkeypatch, tmp_path, over):
     _interrupt_and_resume_matches(monkeypatch, tmp_path, MPI.COMM_SELF, over)
 
 
 @pytest.mark.mpi(min_size=2)
-@pytest.mark.parametrize("over", [{}, REUSE], ids=["plain", "reuse"])
+@pytest.mark.parametrize("over", [{}, REUSE, KEEP], ids=["plain", "reuse", "keep"])
 @pytest.mark.slow
 def test_interrupted_run_resumes_bit_identical_mpi(monkeypatch, mpi_tmp_path, over):
     _interrupt_and_resume_matches(monkeypatch, mpi_tmp_path, MPI.COMM_WORLD, over)
