@@ -20,7 +20,7 @@ class StepState:
     __slots__ = ("n_own", "dim", "pos", "vel", "pressure", "kind", "gid", "normal", "plan", "reducer", "dt", "ctx",
                  "fluid_owned", "fluid_rows", "ptr", "idx", "ptr_pnd", "idx_pnd", "ptr_lap", "idx_lap", "pnd_n",
                  "surface_n", "pnd", "surface", "was_surface", "layer", "surface_pressure_set", "wetting_band", "diag_sum",
-                 "pos_n", "order_cell")
+                 "pos_n", "order_cell", "reach")
 
     def __init__(self, parts: Particles, halo: Particles, plan: HaloPlan, dt, ctx, reducer: Reducer | None = None):
         self.n_own = parts.n
@@ -46,6 +46,9 @@ class StepState:
         # ``surface_list`` when an effect reads further between surface particles (None: pos, cutoff)
         self.pos_n = None
         self.order_cell = None
+        # the longest one-step reach (m): r_halo without ``[kernel] keep_skin``, within which a term
+        # may read every particle at r^n (a kept list reaches further, by an amount that varies)
+        self.reach = None
         self.pnd_n = None            # PND at r^n (owned), when a term reads it
         self.surface_n = None        # free-surface flags at r^n (owned + halo), when a term reads them
         self.pnd = None              # PND at r* (owned): the PPE's, set before the surface pressures

@@ -46,7 +46,7 @@ from .free_surface import surface_test
 from .geometry import build_particles
 from .kernels import DUMMY, FLUID, MASK_ALL, MASK_FLUID_WALL, WALL
 from .kernels.advance import explicit_update, pressure_update
-from .kernels.neighbours import build_neighbour_list, cell_order
+from .kernels.neighbours import build_neighbour_list, cell_order, filtered_list
 from .kernels.ppe_rows import number_rows, rhs_and_guess, system_rows
 from .kernels.operators import gradient_scalar_rows, number_density
 from .kernels.statistics import max_displacement2, max_fluid_speed2, step_statistics
@@ -93,8 +93,8 @@ def min_shift_pressure_gradient(state, grad):
 
 
 class KeptList(NamedTuple):
-    """A neighbour list kept over steps (``[kernel] keep_skin``): the halo plan and the
-    lists of its build, and the owned positions then (m)."""
+    """A neighbour list kept over steps (``[kernel] keep_skin``): the halo plan of its build,
+    the list (ptr, idx) within r_list + keep_skin then, and the owned positions then (m)."""
     plan: HaloPlan
     lists: tuple
     pos: np.ndarray
@@ -112,9 +112,7 @@ class Simulation:
         self.effects = build_effects(scene, self.ctx)
         # the main list's radius: every effect's radius but the reach read only between surface
         # particles (the height fit's, Effect.surface_radius), which has its own list (StepState.surface_list)
-        # [kernel] keep_skin: the list kept over steps reaches this much further (m; 0: a list every step)
-        self.keep_skin = scene.kernel.keep_skin * scene.l0
-        skin = self.ctx.skin + self.keep_skin
+        skin = self.ctx.skin
         self.r_list = max([self.ctx.re_pnd, self.ctx.re_lap] + [e.radius for e in self.effects]) + skin
         # the halo width and the cell side of the particles' order and of every list's order: the
         # longest reach + skin. The order stays that of one list at this radius (so the sums do not
@@ -122,7 +120,15 @@ class Simulation:
         self.r_halo = max(self.r_list, max([e.surface_radius for e in self.effects], default=0.0) + skin)
         self.r_lap = self.ctx.re_lap + skin   # the Laplacian's sub-list (when shorter than the list)
         self.r_pnd = self.ctx.re_pnd + skin   # the short operators' sub-list
+        # [kernel] keep_skin (m; 0: a list every step): the list kept over steps reaches this much
+        # further, and so do the halo and the cells of the particles' and the lists' order
+        self.keep_skin = scene.kernel.keep_skin * scene.l0
+        # (the halo's width r_halo + keep_skin; the cells stay r_halo's where that is long enough
+        # for the kept list, so right after a build its order is the order without keep_skin)
+        self.r_order = max(self.r_halo, self.r_list + self.keep_skin)
+        self.r_halo_kept = self.r_halo + self.keep_skin
         self._kept = None                # with keep_skin: the kept list (KeptList), None: build at the next step
+        self._kept_fill = None           # entries per owned particle of the last kept list (its buffer size)
         self.list_builds = 0             # steps that built their neighbour list (all of them without keep_skin)
         self._cells = None               # this step's cell_order of the sorted particles, when it was taken
         pos, vel, kind, normal = build_particles(scene)
@@ -275,7 +281,7 @@ class Simulation:
         reuse = self.scene.pressure.preconditioner_reuse_steps
         self._cells = None
         if not reuse or self.ppe.sets_up_next() or self._unsorted >= reuse:
-            keys, ncell, order = cell_order(self.parts.pos, self.parts.gid, self.r_halo)
+            keys, ncell, order = cell_order(self.parts.pos, self.parts.gid, self.r_order)
             self.parts = self.parts.take(order)
             # the neighbour search bins the same positions on the same grid (without halo: the same box)
             self._cells = (keys[order], ncell, None)
@@ -288,9 +294,9 @@ class Simulation:
         """Whether this step builds its neighbour list (collective with ``keep_skin``): always
         without ``keep_skin``; with it, when there is no kept list, at a rebalancing step, or
         when a particle has moved more than keep_skin / 2 since the build (then no pair that
-        was beyond r + skin + keep_skin at the build can have come within r + skin, the
-        reach one list must hold for a whole step). Between builds the particles keep
-        their rank, order and halo plan, so the kept list's indices stay theirs."""
+        was beyond r_list + keep_skin at the build can have come within r_list, the reach
+        of the step's list). Between builds the particles keep their rank, order and halo
+        plan (its width r_halo + keep_skin), so the kept list's indices stay theirs."""
         if not self.keep_skin:
             return True
         every = self.scene.parallel.rebalance_every
@@ -302,7 +308,7 @@ class Simulation:
     def _step_state(self, dt, build=True):
         """The step's local arrays: the owned particles and their halo copies within the list
         radius (between builds of a kept list, the copies its halo plan names)."""
-        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo) if build else self._kept.plan
+        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo_kept) if build else self._kept.plan
         halo = plan.gather(self.parts)
         return StepState(self.parts, halo, plan, dt, self.ctx, self.reducer)
 
@@ -313,25 +319,33 @@ class Simulation:
         entries on the CSF drop), all in the (cell, gid) order of cells of side
         ``r_halo``. When an effect reads further between surface particles only
         (``surface_radius``), the positions are kept for its own list
-        (``StepState.surface_list``). With ``keep_skin`` every radius is longer by it
-        and, between builds, the step takes the kept lists (``_list_due``)."""
-        if build:
-            radii = (self.r_pnd,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
-            cells = self._cells if len(st.pos) == st.n_own else None
-            self._cells = None               # one step's sort, used once
-            lists = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list, radii, self._list_fill, cells,
-                                         order_cell=self.r_halo)
-            self._list_fill = tuple(len(i) / max(st.n_own, 1) for i in lists[1::2])
+        (``StepState.surface_list``). With ``keep_skin`` the step's lists are taken from
+        the kept list (at r_list + keep_skin, built when ``_list_due``) at r^n: the same
+        entries as a search, in the kept list's order (``filtered_list``)."""
+        radii = (self.r_pnd,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
+        cells = self._cells if len(st.pos) == st.n_own else None
+        self._cells = None               # one step's sort, used once
+        n = st.n_own
+        if not self.keep_skin:
+            lists = build_neighbour_list(st.pos, st.gid, n, self.r_list, radii, self._list_fill, cells,
+                                         order_cell=self.r_order)
             self.list_builds += 1
-            if self.keep_skin:
-                self._kept = KeptList(st.plan, lists, st.pos[:st.n_own].copy())
         else:
-            lists = self._kept.lists
+            if build:
+                kept = build_neighbour_list(st.pos, st.gid, n, self.r_list + self.keep_skin, None, self._kept_fill,
+                                            cells, order_cell=self.r_order)
+                self._kept = KeptList(st.plan, kept, st.pos[:n].copy())
+                self._kept_fill = (len(kept[1]) / max(n, 1),)
+                self.list_builds += 1
+            ptr, idx = self._kept.lists
+            lists = filtered_list(ptr, idx, st.pos, n, self.r_list, radii, self._list_fill)
+        self._list_fill = tuple(len(i) / max(n, 1) for i in lists[1::2])
         st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = lists[:4]
         if len(lists) > 4:
             st.ptr_lap, st.idx_lap = lists[4:]
-        st.order_cell = self.r_halo
-        if self.r_halo > self.r_list:
+        st.order_cell = self.r_order
+        st.reach = self.r_halo
+        if self.r_order > self.r_list:
             st.pos_n = st.pos.copy()     # the explicit stage moves st.pos in place
 
     def _surface_at_start(self, st):

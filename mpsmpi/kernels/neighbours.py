@@ -295,26 +295,106 @@ def _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, span):
         caps = [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps, fill)] + caps[len(fill):]
     caps += [0] * (3 - len(caps))
     r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
+    return _written(lambda ptrs, bufs, start: _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff,
+                                                    r2[0], ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2],
+                                                    bufs[2], span, start), n_own, caps, 1 + len(radii))
+
+
+def _written(kernel, n_own, caps, n_lists):
+    """The lists a resumable kernel (``_scan``, ``_filter``: ``kernel(ptrs, bufs, start)`` ->
+    (row, which)) writes into buffers of capacities ``caps``: a buffer that runs full at a row
+    grows to its fill so far extrapolated over all the rows, with a margin (at least doubled),
+    and the kernel goes on from that row. Returns ``(ptr, idx)`` of the first ``n_lists``."""
     ptrs = [np.zeros(n_own + 1, np.int64) for _ in range(3)]
     bufs = [np.empty(c, IDX) for c in caps]
     start = 0
     while True:
-        start, k = _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff, r2[0],
-                         ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2], bufs[2], span, start)
+        start, k = kernel(ptrs, bufs, start)
         if k < 0:
             break
-        # buffer k ran full at row ``start``: it grows to its fill so far extrapolated over all
-        # the rows, with a margin (at least doubled), and the scan goes on from that row
         used = ptrs[k][start]
         grown = np.empty(max(2 * len(bufs[k]) + 64, int(1.15 * used * n_own / max(start, 1)) + 64), IDX)
         grown[:used] = bufs[k][:used]
         bufs[k] = grown
-    nnz = [ptrs[k][n_own] for k in range(3)]
     # views: the unused margin (<= 15 % of the list, typically) is cheaper than a copy
     out = []
-    for k in range(1 + len(radii)):
-        out += [ptrs[k], bufs[k][:nnz[k]]]
+    for k in range(n_lists):
+        out += [ptrs[k], bufs[k][:ptrs[k][n_own]]]
     return tuple(out)
+
+
+@nb.njit(cache=True, inline="always")
+def _filter_d(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_in, mid2, ptr_mid, idx_mid, start,
+              d):
+    cap, cap_in, cap_mid = len(idx_o), len(idx_in), len(idx_mid)
+    nnz = ptr_o[start]
+    nnz_in = ptr_in[start]
+    nnz_mid = ptr_mid[start]
+    for i in range(start, n_own):
+        xi, yi, zi = coordinates(pos, i, d)
+        for e in range(ptr[i], ptr[i + 1]):
+            j = idx[e]
+            # the scan's own operations (offset_from), so the same entries as a search at ``pos``
+            r2 = offset_from(pos, j, xi, yi, zi, d)[3]
+            if r2 >= cutoff2:
+                continue
+            if nnz == cap:
+                return i, 0
+            idx_o[nnz] = j
+            nnz += 1
+            if r2 < mid2:
+                if nnz_mid == cap_mid:
+                    return i, 2
+                idx_mid[nnz_mid] = j
+                nnz_mid += 1
+            if r2 < inner2:
+                if nnz_in == cap_in:
+                    return i, 1
+                idx_in[nnz_in] = j
+                nnz_in += 1
+        ptr_o[i + 1] = nnz
+        ptr_in[i + 1] = nnz_in
+        ptr_mid[i + 1] = nnz_mid
+    return n_own, -1
+
+
+@nb.njit(cache=True)
+def _filter(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_in, mid2, ptr_mid, idx_mid, start):
+    """``_scan``'s writes over the entries of the list (ptr, idx) instead of the cells'
+    candidates (resumable as ``_scan``)."""
+    d = pos.shape[1]
+    if d == 2:
+        return _filter_d(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_in, mid2, ptr_mid,
+                         idx_mid, start, 2)
+    if d == 3:
+        return _filter_d(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_in, mid2, ptr_mid,
+                         idx_mid, start, 3)
+    return _filter_d(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_in, mid2, ptr_mid, idx_mid,
+                     start, d)
+
+
+def filtered_list(ptr, idx, pos, n_own, cutoff, inner=None, fill=None):
+    """``build_neighbour_list(pos, ..., cutoff, inner)``'s lists taken from a longer list (ptr,
+    idx) that holds every pair within ``cutoff`` at ``pos`` (a list kept over steps, built at
+    a radius longer by twice the largest move since: ``[kernel] keep_skin``): its entries
+    within ``cutoff`` (and each of ``inner``) at ``pos``, tested as the search tests them, in
+    the longer list's order. One pass over its entries (about (1 + keep/r)^d of the lists')
+    instead of the search's candidates, sort and cell table; every row holds exactly the
+    entries the search would give, so every kernel reads what it reads on a list of this
+    step (their order, that of the longer list's build, differs: round-off)."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    radii = () if inner is None else tuple(inner) if np.ndim(inner) else (inner,)
+    if len(radii) > 2:
+        raise ValueError(f"at most two sub-list radii, got {len(radii)}")
+    d = pos.shape[1]
+    caps = [len(idx) + 64] + [int(1.15 * len(idx) * (r / cutoff) ** d) + 64 for r in radii]
+    if fill is not None:
+        caps = [caps[0]] + [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps[1:], fill[1:])]
+    caps += [0] * (3 - len(caps))
+    r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
+    return _written(lambda ptrs, bufs, start: _filter(ptr, idx, pos, n_own, cutoff * cutoff, r2[0], ptrs[0],
+                                                      bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2], bufs[2], start),
+                    n_own, caps, 1 + len(radii))
 
 
 @nb.njit(cache=True)

@@ -240,11 +240,13 @@ def column_depth(state, normal, sel, half, width, out):
     fluid lies along the normal beyond that (the crevice of two drops that touch: the depth then
     reads the other drop, which ``depth_max`` clips); ``interface_depth_within`` finds the same
     fluid along the column only, so the reach and every result stay as they were
-    (docs/journal/3d.md, session s22-d3b)."""
-    if state.pos_n is None or state.order_cell is None:      # the main list reaches that far itself
+    (docs/journal/3d.md, session s22-d3b). The reach is the one-step reach ``state.reach``: a
+    list kept over steps (``[kernel] keep_skin``) reaches further by an amount that varies
+    with the steps since its build, so the column is read without it then too."""
+    if state.pos_n is None or state.reach is None:      # the main list reaches that far itself
         interface_depth(state.pos, state.kind, state.ptr, state.idx, normal, sel, half, width, out)
     else:
-        interface_depth_within(state.pos, state.pos_n, state.kind, normal, sel, half, width, state.order_cell,
+        interface_depth_within(state.pos, state.pos_n, state.kind, normal, sel, half, width, state.reach,
                                2.0 * width, out)
 
 
