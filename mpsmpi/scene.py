@@ -188,9 +188,10 @@ KERNEL = Table("kernel", "radii of the MPS weight, over l0", (
     number("re_lap", 3.1, "radius of the Laplacian", unit="l0", ge=1.2, le=6.0),
     number("skin", 0.6, "extra neighbour-list radius, so that one list serves a whole step", unit="l0", ge=0.2,
            le=2.0),
-    number("keep_skin", 0.0, "> 0: the neighbour list (and the particles' order and the halo) is kept over "
-           "steps, its radius longer by this; rebuilt when a particle has moved more than half of it since "
-           "the build (a Verlet list); 0: a list every step", unit="l0", ge=0.0, le=2.0),
+    number("keep_skin", 0.0, "> 0: a neighbour list longer by this (and the particles' order and the halo) is "
+           "kept over steps, each step taking its lists from it (the same entries, in the kept order); rebuilt "
+           "when a particle has moved more than half of it since the build (a Verlet list); 0: a list every step",
+           unit="l0", ge=0.0, le=2.0),
 ), presence="optional")
 
 OUTPUT = Table("output", "what a run writes", (
