@@ -54,7 +54,7 @@ def test_list_sized_by_a_previous_fill_is_the_same_list_in_one_scan(monkeypatch)
 
         def counted(*a):
             stop, k = orig(*a)
-            rows.append(stop - a[-1])        # the rows this call completed
+            rows.append(stop - a[17])          # the rows this call completed (a[17]: its start)
             return stop, k
 
         monkeypatch.setattr(nbmod, "_scan", counted)
@@ -70,7 +70,8 @@ def test_two_sub_lists_are_the_single_ones_and_the_caller_s_cell_sort_changes_no
     """``inner = (r1, r2)`` gives, in one scan, the sub-lists that ``inner = r1``
     and ``inner = r2`` give alone (a short capacity guess included); particles
     already in cell order with their ``cell_order`` passed as ``cells`` give
-    the lists of the search that sorts them itself."""
+    the lists of the search that sorts them itself (with every particle owned,
+    the half scan and its transpose: the same arrays)."""
     from mpsmpi.kernels.neighbours import cell_order
 
     rng = np.random.default_rng(7)

@@ -63,7 +63,7 @@ def _cell_keys(pos, gid, inv_cell):
 
 @nb.njit(cache=True, inline="always")
 def _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-            mid2, ptr_mid, idx_mid, span, start, d):
+            mid2, ptr_mid, idx_mid, span, start, half, d):
     cap, cap_in, cap_mid = len(idx), len(idx_in), len(idx_mid)
     cc = np.empty(d, np.int64)
     off = np.zeros(d, np.int64)
@@ -92,6 +92,8 @@ def _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, p
                 kk = kk * ncell[0] + cc[0]
                 lo = cell_start[kk - min(span, cc[0])]
                 hi = cell_start[kk + 1 + min(span, ncell[0] - 1 - cc[0])]
+                if half:
+                    lo = max(lo, i + 1)      # the sorted index is the local one (``_search``)
                 for t in range(lo, hi):
                     r2 = offset_from(spos, t, xi, yi, zi, d)[3]
                     if r2 >= cutoff2:
@@ -129,7 +131,7 @@ def _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, p
 
 @nb.njit(cache=True)
 def _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-          mid2, ptr_mid, idx_mid, span=1, start=0):
+          mid2, ptr_mid, idx_mid, span=1, start=0, half=False):
     """One pass over the owned particles (in local order) writing the
     candidates within the cutoff to ``idx``, those within the inner radius
     to ``idx_in`` and those within a second one to ``idx_mid`` (a squared
@@ -139,7 +141,10 @@ def _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr
     ``ptr*[:start + 1]`` as a call that stopped there left them); returns the
     row at which a buffer ran full and which (0 ``idx``, 1 ``idx_in``, 2
     ``idx_mid``; that row's entries not written: the caller grows the buffer
-    and calls again from that row), or ``(n_own, -1)`` when done. Why
+    and calls again from that row), or ``(n_own, -1)`` when done. With
+    ``half`` (the particles in the sorted order, every one owned) only the
+    candidates after each particle in that order: the upper half of a
+    symmetric list (``_from_upper_half``). Why
     not count on and scan again: a second scan cost as much as the first (the
     height fit's list in 3D, whose points are a shell, holds twice the ball's
     share of its candidates, so its estimate was short every step). (The
@@ -148,12 +153,12 @@ def _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr
     d = spos.shape[1]
     if d == 2:
         return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                       mid2, ptr_mid, idx_mid, span, start, 2)
+                       mid2, ptr_mid, idx_mid, span, start, half, 2)
     if d == 3:
         return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                       mid2, ptr_mid, idx_mid, span, start, 3)
+                       mid2, ptr_mid, idx_mid, span, start, half, 3)
     return _scan_d(pos, keys, spos, order, n_own, ncell, cell_start, cutoff2, inner2, ptr, idx, ptr_in, idx_in,
-                   mid2, ptr_mid, idx_mid, span, start, d)
+                   mid2, ptr_mid, idx_mid, span, start, half, d)
 
 
 @nb.njit(cache=True)
@@ -295,9 +300,49 @@ def _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, span):
         caps = [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps, fill)] + caps[len(fill):]
     caps += [0] * (3 - len(caps))
     r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
-    return _written(lambda ptrs, bufs, start: _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff,
-                                                    r2[0], ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2],
-                                                    bufs[2], span, start), n_own, caps, 1 + len(radii))
+    # one rank, the particles already sorted (the stepper's): the list is symmetric and its rows'
+    # order ascending local index, so each pair is tested once (half the distance tests) and the
+    # lower halves are the upper halves' transpose
+    half = cells is not None and n_own == n and span == 1
+    if half:
+        caps = [c // 2 + 64 for c in caps]
+    lists = _written(lambda ptrs, bufs, start: _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff,
+                                                     r2[0], ptrs[0], bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2],
+                                                     bufs[2], span, start, half), n_own, caps, 1 + len(radii))
+    if not half:
+        return lists
+    out = ()
+    for k in range(0, len(lists), 2):
+        out += _from_upper_half(lists[k], lists[k + 1])
+    return out
+
+
+@nb.njit(cache=True)
+def _from_upper_half(ptr_u, idx_u):
+    """(ptr, idx): the symmetric list whose row i holds, in ascending order, the j < i that have
+    i in their upper row and then i's own upper row (the j > i, ascending): each row the
+    entries of the full search in its order (ascending index). One pass writes both halves:
+    the rows j in ascending order, each copying its upper row and dealing j to the lower
+    part of the rows it lists."""
+    n = len(ptr_u) - 1
+    count = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        count[i + 1] += ptr_u[i + 1] - ptr_u[i]
+    for e in range(len(idx_u)):
+        count[idx_u[e] + 1] += 1
+    for i in range(n):
+        count[i + 1] += count[i]
+    ptr = count
+    out = np.empty(ptr[n], idx_u.dtype)
+    low = ptr[:-1].copy()
+    for j in range(n):
+        base = ptr[j + 1] - (ptr_u[j + 1] - ptr_u[j])
+        for e in range(ptr_u[j], ptr_u[j + 1]):
+            i = idx_u[e]
+            out[base + e - ptr_u[j]] = i
+            out[low[i]] = j
+            low[i] += 1
+    return ptr, out
 
 
 def _written(kernel, n_own, caps, n_lists):
