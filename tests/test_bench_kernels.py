@@ -70,8 +70,8 @@ def test_two_sub_lists_are_the_single_ones_and_the_caller_s_cell_sort_changes_no
     """``inner = (r1, r2)`` gives, in one scan, the sub-lists that ``inner = r1``
     and ``inner = r2`` give alone (a short capacity guess included); particles
     already in cell order with their ``cell_order`` passed as ``cells`` give
-    the lists of the search that sorts them itself (with every particle owned,
-    the half scan and its transpose: the same arrays)."""
+    the lists of the search that sorts them itself (on a longer list's cells
+    with every particle owned, the half scan and its transpose: the same arrays)."""
     from mpsmpi.kernels.neighbours import cell_order
 
     rng = np.random.default_rng(7)
@@ -89,6 +89,13 @@ def test_two_sub_lists_are_the_single_ones_and_the_caller_s_cell_sort_changes_no
         plain = build_neighbour_list(sorted_pos, sorted_gid, len(pos), 0.06, inner=(0.03, 0.045))
         given = build_neighbour_list(sorted_pos, sorted_gid, len(pos), 0.06, inner=(0.03, 0.045),
                                      cells=(keys[order], ncell, None))
+        assert all(np.array_equal(a, b) for a, b in zip(plain, given))
+        # on a longer list's cells (the half scan and its transpose)
+        keys, ncell, order = cell_order(pos, gid, 0.09)
+        sorted_pos, sorted_gid = pos[order], gid[order]
+        plain = build_neighbour_list(sorted_pos, sorted_gid, len(pos), 0.06, inner=(0.03, 0.045), order_cell=0.09)
+        given = build_neighbour_list(sorted_pos, sorted_gid, len(pos), 0.06, inner=(0.03, 0.045),
+                                     cells=(keys[order], ncell, None), order_cell=0.09)
         assert all(np.array_equal(a, b) for a, b in zip(plain, given))
 
 

@@ -300,10 +300,14 @@ def _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, span):
         caps = [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps, fill)] + caps[len(fill):]
     caps += [0] * (3 - len(caps))
     r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
-    # one rank, the particles already sorted (the stepper's): the list is symmetric and its rows'
-    # order ascending local index, so each pair is tested once (half the distance tests) and the
-    # lower halves are the upper halves' transpose
-    half = cells is not None and n_own == n and span == 1
+    # one rank, the particles already sorted (the stepper's) and the cells a longer list's: the
+    # list is symmetric and its rows' order ascending local index, so each pair is tested once
+    # (half the distance tests) and the lower halves are the upper halves' transpose. Only on
+    # the longer cells, where most candidates fail the test (the 3D drop at R/l0 = 10, cells
+    # 1.56 cutoff, nearly all pairs: the neighbour stage 5.3-5.6 -> 3.8-4.2 of the solve); on
+    # cells of the cutoff the transpose costs more than the tests it saves (2D drops: 0.70 ->
+    # 0.76 of the solve at 1e3 particles, 0.34 -> 0.46 at 5e3; session s23-perf3)
+    half = cells is not None and n_own == n and span == 1 and cell > cutoff
     if half:
         caps = [c // 2 + 64 for c in caps]
     lists = _written(lambda ptrs, bufs, start: _scan(pos, keys, spos, order, n_own, ncell, cell_start, cutoff * cutoff,
