@@ -46,10 +46,10 @@ from .free_surface import surface_test
 from .geometry import build_particles
 from .kernels import DUMMY, FLUID, MASK_ALL, MASK_FLUID_WALL, WALL
 from .kernels.advance import explicit_update, pressure_update
-from .kernels.neighbours import build_neighbour_list, cell_order
+from .kernels.neighbours import build_neighbour_list, cell_order, filtered_list
 from .kernels.ppe_rows import number_rows, rhs_and_guess, system_rows
 from .kernels.operators import gradient_scalar_rows, number_density
-from .kernels.statistics import max_fluid_speed2, step_statistics
+from .kernels.statistics import max_displacement2, max_fluid_speed2, step_statistics
 from .moving_wall import MovingWalls
 from .parallel.halo import HaloPlan, migrate
 from .parallel.reducer import Reducer
@@ -92,6 +92,14 @@ def min_shift_pressure_gradient(state, grad):
                          state.pressure, ctx.re_pnd, state.dim / ctx.n0, MASK_FLUID_WALL, True, grad)
 
 
+class KeptList(NamedTuple):
+    """A neighbour list kept over steps (``[kernel] keep_skin``): the halo plan of its build,
+    the list (ptr, idx) within r_list + keep_skin then, and the owned positions then (m)."""
+    plan: HaloPlan
+    lists: tuple
+    pos: np.ndarray
+
+
 class Simulation:
     """A scene's particles on this rank, stepped in time."""
 
@@ -104,12 +112,24 @@ class Simulation:
         self.effects = build_effects(scene, self.ctx)
         # the main list's radius: every effect's radius but the reach read only between surface
         # particles (the height fit's, Effect.surface_radius), which has its own list (StepState.surface_list)
-        self.r_list = max([self.ctx.re_pnd, self.ctx.re_lap] + [e.radius for e in self.effects]) + self.ctx.skin
+        skin = self.ctx.skin
+        self.r_list = max([self.ctx.re_pnd, self.ctx.re_lap] + [e.radius for e in self.effects]) + skin
         # the halo width and the cell side of the particles' order and of every list's order: the
         # longest reach + skin. The order stays that of one list at this radius (so the sums do not
         # change when the height fit's reach moves to its own list; docs/journal/3d.md, session s22-d3b)
-        self.r_halo = max(self.r_list, max([e.surface_radius for e in self.effects], default=0.0) + self.ctx.skin)
-        self.r_lap = self.ctx.re_lap + self.ctx.skin   # the Laplacian's sub-list (when shorter than the list)
+        self.r_halo = max(self.r_list, max([e.surface_radius for e in self.effects], default=0.0) + skin)
+        self.r_lap = self.ctx.re_lap + skin   # the Laplacian's sub-list (when shorter than the list)
+        self.r_pnd = self.ctx.re_pnd + skin   # the short operators' sub-list
+        # [kernel] keep_skin (m; 0: a list every step): the list kept over steps reaches this much
+        # further, and so do the halo and the cells of the particles' and the lists' order
+        self.keep_skin = scene.kernel.keep_skin * scene.l0
+        # (the halo's width r_halo + keep_skin; the cells stay r_halo's where that is long enough
+        # for the kept list, so right after a build its order is the order without keep_skin)
+        self.r_order = max(self.r_halo, self.r_list + self.keep_skin)
+        self.r_halo_kept = self.r_halo + self.keep_skin
+        self._kept = None                # with keep_skin: the kept list (KeptList), None: build at the next step
+        self._kept_fill = None           # entries per owned particle of the last kept list (its buffer size)
+        self.list_builds = 0             # steps that built their neighbour list (all of them without keep_skin)
         self._cells = None               # this step's cell_order of the sorted particles, when it was taken
         pos, vel, kind, normal = build_particles(scene)
         gid = np.arange(len(pos), dtype=np.int64)
@@ -155,6 +175,7 @@ class Simulation:
         bit-identical to this one (without reuse every step does both anyway)."""
         if self.scene.pressure.preconditioner_reuse_steps:
             self._unsorted = self.scene.pressure.preconditioner_reuse_steps
+        self._kept = None                # a resumed run builds its list at its first step: so does this one
 
     def stage_names(self):
         """Every stage whose wall time the diagnostics carry (``time_<stage>``)."""
@@ -196,15 +217,18 @@ class Simulation:
     def step(self):
         """Advance by one time step (collective); returns dt (s)."""
         self.stage.reset(self.stage_names())
-        with self.stage("migrate"):
-            self._migrate()
         with self.stage("neighbour"):
-            self._cell_order()
+            build = self._list_due()
+        if build:
+            with self.stage("migrate"):
+                self._migrate()
+            with self.stage("neighbour"):
+                self._cell_order()
         dt = self.time_step()
         with self.stage("halo"):
-            st = self._step_state(dt)
+            st = self._step_state(dt, build)
         with self.stage("neighbour"):
-            self._neighbour_list(st)
+            self._neighbour_list(st, build)
         if self.needs_surface_n:
             with self.stage("surface_detection"):
                 self._surface_at_start(st)
@@ -257,7 +281,7 @@ class Simulation:
         reuse = self.scene.pressure.preconditioner_reuse_steps
         self._cells = None
         if not reuse or self.ppe.sets_up_next() or self._unsorted >= reuse:
-            keys, ncell, order = cell_order(self.parts.pos, self.parts.gid, self.r_halo)
+            keys, ncell, order = cell_order(self.parts.pos, self.parts.gid, self.r_order)
             self.parts = self.parts.take(order)
             # the neighbour search bins the same positions on the same grid (without halo: the same box)
             self._cells = (keys[order], ncell, None)
@@ -266,32 +290,62 @@ class Simulation:
         else:
             self._unsorted += 1
 
-    def _step_state(self, dt):
-        """The step's local arrays: the owned particles and their halo copies within the list radius."""
-        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo)
+    def _list_due(self):
+        """Whether this step builds its neighbour list (collective with ``keep_skin``): always
+        without ``keep_skin``; with it, when there is no kept list, at a rebalancing step, or
+        when a particle has moved more than keep_skin / 2 since the build (then no pair that
+        was beyond r_list + keep_skin at the build can have come within r_list, the reach
+        of the step's list). Between builds the particles keep their rank, order and halo
+        plan (its width r_halo + keep_skin), so the kept list's indices stay theirs."""
+        if not self.keep_skin:
+            return True
+        every = self.scene.parallel.rebalance_every
+        due = (self._kept is None or len(self._kept.pos) != self.parts.n
+               or bool(every and self.step_no % every == 0 and self.step_no))
+        moved = 0.0 if due else math.sqrt(max_displacement2(self.parts.pos, self._kept.pos))
+        return self.reducer.max(float("inf") if due else moved) > 0.5 * self.keep_skin
+
+    def _step_state(self, dt, build=True):
+        """The step's local arrays: the owned particles and their halo copies within the list
+        radius (between builds of a kept list, the copies its halo plan names)."""
+        plan = HaloPlan(self.comm, self.decomposition, self.parts.pos, self.r_halo_kept) if build else self._kept.plan
         halo = plan.gather(self.parts)
         return StepState(self.parts, halo, plan, dt, self.ctx, self.reducer)
 
-    def _neighbour_list(self, st):
+    def _neighbour_list(self, st, build=True):
         """One neighbour list at r^n (the largest radius + skin), its re_pnd + skin
         sub-list and, when the list reaches further (a longer-range effect), its
         re_lap + skin sub-list (the Laplacian's operators then scan 0.6 of the
         entries on the CSF drop), all in the (cell, gid) order of cells of side
         ``r_halo``. When an effect reads further between surface particles only
         (``surface_radius``), the positions are kept for its own list
-        (``StepState.surface_list``)."""
-        ctx = self.ctx
-        radii = (ctx.re_pnd + ctx.skin,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
+        (``StepState.surface_list``). With ``keep_skin`` the step's lists are taken from
+        the kept list (at r_list + keep_skin, built when ``_list_due``) at r^n: the same
+        entries as a search, in the kept list's order (``filtered_list``)."""
+        radii = (self.r_pnd,) + ((self.r_lap,) if self.r_lap < self.r_list else ())
         cells = self._cells if len(st.pos) == st.n_own else None
         self._cells = None               # one step's sort, used once
-        lists = build_neighbour_list(st.pos, st.gid, st.n_own, self.r_list, radii, self._list_fill, cells,
-                                     order_cell=self.r_halo)
+        n = st.n_own
+        if not self.keep_skin:
+            lists = build_neighbour_list(st.pos, st.gid, n, self.r_list, radii, self._list_fill, cells,
+                                         order_cell=self.r_order)
+            self.list_builds += 1
+        else:
+            if build:
+                kept = build_neighbour_list(st.pos, st.gid, n, self.r_list + self.keep_skin, None, self._kept_fill,
+                                            cells, order_cell=self.r_order)
+                self._kept = KeptList(st.plan, kept, st.pos[:n].copy())
+                self._kept_fill = (len(kept[1]) / max(n, 1),)
+                self.list_builds += 1
+            ptr, idx = self._kept.lists
+            lists = filtered_list(ptr, idx, st.pos, n, self.r_list, radii, self._list_fill)
+        self._list_fill = tuple(len(i) / max(n, 1) for i in lists[1::2])
         st.ptr, st.idx, st.ptr_pnd, st.idx_pnd = lists[:4]
         if len(lists) > 4:
             st.ptr_lap, st.idx_lap = lists[4:]
-        self._list_fill = tuple(len(i) / max(st.n_own, 1) for i in lists[1::2])
-        st.order_cell = self.r_halo
-        if self.r_halo > self.r_list:
+        st.order_cell = self.r_order
+        st.reach = self.r_halo
+        if self.r_order > self.r_list:
             st.pos_n = st.pos.copy()     # the explicit stage moves st.pos in place
 
     def _surface_at_start(self, st):
