@@ -20,7 +20,7 @@ from functools import partial
 import numpy as np
 
 from . import cases, drops
-from .cases import OUT, SURFACE_MODELS, Case
+from .cases import ATTRACTION_MPH, OUT, SURFACE_MODELS, Case
 from .records import G, period_record, record, run_info, still_tank_records
 from .validate3d import CASES as CASES_3D  # the 3D cases (issue 7, docs/journal/3d.md)
 
@@ -288,16 +288,7 @@ CASES_2D = {
 # ---------------------------------------------------------------------------- issue 25: attraction + MPH
 # (a block of its own: other sessions add cases above)
 
-# the one-sided attraction balanced by MPH's compression-only pressure (mpsmpi/pressure_mph.py): kappa
-# 2e4 Pa (sound speed 4.5 m/s, 7x the drop's omega R), lambda 1e-3 Pa s; of kappa = 1e4 / 2e4 / 1e5 it is
-# the one that meets both period fits (docs/journal/attraction.md section 6); the gradient term in its
-# moment form at the weight derived from the lattice face (gradient_weight = "stress_free", K^2 = 0.927:
-# the face carries no normal stress, so MPH's push-only pressure need not hold it; journal section 9). The
-# difference form at K^2 = 2.5 (section 8.3, a pick on these records) read mode 3 +17 %, R/l0 = 10 / 40
-# +23 / +7.9 %: its face's inner layers are pushed apart at every weight and the band reorganises (9.4)
-ATTRACTION_MPH = {"surface_tension.model": "attraction", "surface_tension.gradient": "moment",
-                  "surface_tension.gradient_weight": "stress_free",
-                  "pressure.model": "mph", "pressure.bulk_modulus": 2.0e4, "pressure.bulk_viscosity": 1.0e-3}
+# the configuration of every attraction record, 2D and 3D: cases.ATTRACTION_MPH (its reasons there)
 
 
 def attraction_square_droplet(case, sc, out):

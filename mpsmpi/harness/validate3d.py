@@ -12,6 +12,9 @@ Cases (scenes under ``jobs/3d/``, all small: R/l0 = 10 drops of ~4200 particles)
 * ``sessile_drop_3d[theta0=...,model=...]``: equilibrium contact angle of a
   sessile drop from a sphere fit of its surface particles vs theta_0 (5 deg).
 
+The attraction model (issue 25) runs the Laplace sphere, the R/l0 = 10 mode-2 drop and the
+sessile drops with the 2D attraction records' configuration (``cases.ATTRACTION_MPH``).
+
 ``python -m mpsmpi.harness.validate --only droplet_oscillation_3d`` runs one of them;
 ``python -m mpsmpi.harness.validate3d`` runs the 3D cases only. The cases are
 declared in ``CASES`` (a list of :class:`~mpsmpi.harness.cases.Case` per
@@ -25,7 +28,7 @@ from functools import partial
 import numpy as np
 
 from . import cases, drops
-from .cases import OUT, SURFACE_MODELS, Case
+from .cases import ATTRACTION_MPH, OUT, SURFACE_MODELS, Case
 from .records import G, period_record, record, run_info, still_tank_records
 
 MODELS = ("csf", "potential")
@@ -184,6 +187,23 @@ CASES = {
                              {"surface_tension.model": model, "wetting.contact_angle": float(theta)})
                         for model in MODELS for theta in (60, 120)],
 }
+
+
+# ---------------------------------------------------------------------------- issue 25: attraction + MPH in 3D
+# the 2D attraction records' configuration (cases.ATTRACTION_MPH; the stress-free weight is the 3D face's, K^2 =
+# 0.810) on the CSF records' scenes, nothing else changed: the Laplace sphere and the sessile drops as they are
+# (the sessile scene's line_friction belongs to the CSF contact line and does not act here), the mode-2 drop on
+# the 3D drop with the shipped settings (jobs/3d/droplet_mode2_shipped.toml: the set's csf-only keys would be
+# refused), as the 2D attraction drops run jobs/droplet_mode2_shipped.toml; the targets of the CSF records
+CASES["droplet_oscillation_3d"].append(
+    Case("droplet_oscillation_3d[model=attraction,R/l0=10]", "jobs/3d/droplet_mode2_shipped.toml",
+         drops.period_quantity(2, 2), lambda c, s, o: drops.drop_records(c, s, o, target=0.05), ATTRACTION_MPH))
+CASES["laplace_sphere_3d"].append(Case("laplace_sphere_3d[model=attraction]", "jobs/3d/laplace_sphere.toml",
+                                       "Laplace pressure jump (Pa)", laplace_sphere_3d, ATTRACTION_MPH))
+CASES["sessile_drop_3d"] += [Case(f"sessile_drop_3d[theta0={theta},model=attraction]", "jobs/3d/sessile_drop.toml",
+                                  "equilibrium contact angle (deg)", sessile_drop_3d,
+                                  {**ATTRACTION_MPH, "wetting.contact_angle": float(theta)})
+                             for theta in (60, 120)]
 
 
 def main(argv=None):
