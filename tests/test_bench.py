@@ -159,3 +159,48 @@ def test_issue_27_targets_met_or_missed_with_the_measured_number():
     assert t27["start-up (launch to first step done), droplet_csf_1e3, np 2"]["met"] is False
     assert not any("start-up" in w and "dam_break" in w for w in t27)                 # no start-up measured there
     assert "issue 27" in bench.format_table([small, small2, big, lo] + out)
+
+
+def test_attraction_case_is_the_records_configuration_against_the_same_pressure_without_it():
+    from mpsmpi.harness.cases import ATTRACTION_MPH
+
+    scene_path, overrides, drop, group = bench.CASES["droplet_attraction_1e5"]
+    base_path, base_over, base_drop, base_group = bench.CASES["droplet_mph_1e5"]
+    att = bench.build_scene(scene_path, overrides, drop)
+    base = bench.build_scene(base_path, base_over, base_drop)
+    assert scene_path == base_path and group == base_group == "surface"
+    assert bench.BASELINE["droplet_attraction_1e5"] == "droplet_mph_1e5"
+    assert att.surface_tension.model == "attraction" and base.surface_tension is None
+    assert att.surface_tension.gradient_weight == "stress_free" == ATTRACTION_MPH["surface_tension.gradient_weight"]
+    # the same pressure model and constants on both sides: the added cost is the effect's
+    assert att.pressure == base.pressure and att.pressure.model == "mph"
+    assert att.l0 == base.l0 == 5.6e-6
+    # about 1e5 particles: the R = 1 mm disc at l0 = 5.6 um
+    assert 0.9e5 < 3.14159 * (1e-3 / att.l0) ** 2 < 1.1e5
+
+
+def test_attraction_case_measured_in_process_times_the_effect():
+    scene, overrides, drop, _ = bench.CASES["droplet_attraction_1e5"]
+    rec = bench.measure_case(MPI.COMM_SELF, "droplet_attraction_1e5", scene, dict(overrides, l0=1e-4), drop, steps=2,
+                             warmup=1, floor_reps=1)
+    assert rec["particles"] > 200 and rec["dt_s"] > 0
+    assert rec["stage_ms"]["effect_surface_tension"] > 0 and rec["stage_ms"]["ppe_solve"] > 0
+
+
+def test_attraction_overhead_is_a_target_and_the_mph_pressure_is_reported_beside_it():
+    recs = [dict(_case("droplet_1e5", 100_000, 1, 200.0, 100.0), step_cpu_ms=190.0),
+            dict(_case("droplet_mph_1e5", 100_000, 1, 300.0, 150.0), step_cpu_ms=280.0),
+            dict(_case("droplet_attraction_1e5", 100_000, 1, 420.0, 150.0), step_cpu_ms=350.0)]
+    out = bench.summarise(recs, 1)
+    ov = {(r["case"], r["baseline"]): r for r in out if r["record"] == "overhead"}
+    att = ov[("droplet_attraction_1e5", "droplet_mph_1e5")]
+    assert att["added_cost"] == pytest.approx(0.4) and att["added_cost_cpu"] == pytest.approx(0.25)
+    assert att["target"] == 0.30
+    assert ov[("droplet_mph_1e5", "droplet_1e5")]["target"] is None
+    assert ov[("droplet_attraction_1e5", "droplet_1e5")]["added_cost"] == pytest.approx(1.1)
+    targets = {t["what"]: t for t in next(r for r in out if r["record"] == "targets")["targets"]}
+    assert targets["added cost droplet_attraction_1e5 vs droplet_mph_1e5, np 1"]["met"] is False   # 0.40 > 0.30
+    assert not any("vs droplet_1e5" in w and "attraction" in w for w in targets)
+    assert not any("droplet_mph_1e5 vs" in w for w in targets)
+    table = bench.format_table(recs + out)
+    assert "(CPU +25 %)" in table and "(reported, no target)" in table

@@ -5,7 +5,9 @@ Cases (``CASES``): the 2D dam break at about 1e4, 1e5 (and, with ``--big``,
 1e6) particles on 1 and NP ranks; the 3D dam break (jobs/3d/dam_break.toml) at
 about 1e5 particles on 1 and NP ranks; at about 1e5 particles on NP ranks a
 zero-g droplet without surface tension, with CSF and with the pair potential,
-and a sessile drop under gravity without and with surface tension + wetting;
+the same droplet with the MPH pressure without and with the attraction
+(issue 25: the records' configuration, ``cases.ATTRACTION_MPH``), and a
+sessile drop under gravity without and with surface tension + wetting;
 the CSF drop of the surface-tension studies at R/l0 = 20 and 40 (1.3e3 and
 5e3 particles) on 1 and NP ranks.
 
@@ -50,7 +52,11 @@ Writes ``results/bench/summary.json``: a JSON list of records, each with a
   the step and of the floor;
 * ``growth``: us_per_particle_step of the largest dam break over the smallest;
 * ``overhead``: added cost of surface tension / wetting over the same scene
-  without it (same ranks, same run), with the 30 % target;
+  without it (same ranks, same run; the attraction over the same scene with
+  the same MPH pressure), with the 30 % target, and in CPU time
+  (``added_cost_cpu``); the MPH pressure over the MPS one and the attraction's
+  whole configuration over the MPS scene are reported without a target
+  (``REPORTED_OVERHEAD``);
 * ``targets``: the targets of issues 6 and 27, each with its measured value,
   whether met and its ``issue``;
 * ``meta``: command, date, load average before and after, host CPU count.
@@ -70,10 +76,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .cases import ATTRACTION_MPH
 from .launch import MPI_ENV
 
 OUT = Path("results/bench")
 WARMUP = 3
+# the MPH pressure's keys of the attraction configuration (the rest are the effect's)
+MPH_PRESSURE = {k: v for k, v in ATTRACTION_MPH.items() if k.startswith("pressure.")}
 
 # name: scene, overrides, tables removed, group; l0 chosen for the particle count in the name
 CASES = {
@@ -90,6 +99,11 @@ CASES = {
                         "surface"),
     "droplet_potential_1e5": ("jobs/droplet_oscillation.toml",
                               {"l0": 5.6e-6, "surface_tension.model": "potential"}, (), "surface"),
+    # issue 25: the attraction with the MPH pressure it is balanced by (cases.ATTRACTION_MPH, the records'
+    # configuration), against the same scene and pressure without surface tension: the effect's own cost
+    "droplet_mph_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, **MPH_PRESSURE}, ("surface_tension",),
+                        "surface"),
+    "droplet_attraction_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, **ATTRACTION_MPH}, (), "surface"),
     # the scene's particle shifting is left out of both: the overhead is surface tension + wetting's alone
     "sessile_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("surface_tension", "wetting", "shifting"), "surface"),
     "sessile_wetting_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("shifting",), "surface"),
@@ -98,7 +112,10 @@ CASES = {
 GROWTH_GROUPS = ("size", "big")
 # surface-tension case -> the same scene without it
 BASELINE = {"droplet_csf_1e5": "droplet_1e5", "droplet_potential_1e5": "droplet_1e5",
-            "sessile_wetting_1e5": "sessile_1e5"}
+            "sessile_wetting_1e5": "sessile_1e5", "droplet_attraction_1e5": "droplet_mph_1e5"}
+# (case, baseline) pairs whose added cost is reported without a target: the MPH pressure over the MPS one, and
+# the attraction's whole configuration (effect + MPH pressure) over the MPS scene without surface tension
+REPORTED_OVERHEAD = (("droplet_mph_1e5", "droplet_1e5"), ("droplet_attraction_1e5", "droplet_1e5"))
 TARGETS = {"ratio_to_floor": 2.0, "growth": 1.3, "efficiency": 0.85, "overhead": 0.30}
 # issue 27: step / (new) floor at 1e3-1e4 and at 1e5-1e6 particles (split at SMALL_N); the step at
 # 1e5 on 1 rank against issue 6's zero-guess floor; growth of step / floor 1e4 -> 1e6; start-up
@@ -277,6 +294,8 @@ def measure_case(comm, case, scene_path, overrides, drop, steps, warmup=WARMUP, 
             "ppe_floor_zero_guess_cpu_ms": cpu[2] * 1e3, "ratio_to_zero_guess_floor": step_s / zero_s,
             "ppe_iterations_mean": float(np.mean(its)), "floor_iterations_mean": floor_its,
             "ppe_method": sim.ppe.method.name,
+            # the last timed step's dt (s): the cost per simulated second is step_ms / dt_s
+            "dt_s": float(sim.diag["dt"]),
             "floor_zero_guess_iterations_mean": zero_its,
             # wall s from the process launch to the end of the first step, and its parts (rank 0's clock)
             "startup_s": None if launched_at is None else t_first - launched_at,
@@ -381,12 +400,17 @@ def summarise(cases, np_):
                             "ratio": hi["us_per_particle_step"] / lo["us_per_particle_step"],
                             "curve": [[by[(c, ranks)]["particles"], by[(c, ranks)]["us_per_particle_step"]]
                                       for c in dams if (c, ranks) in by]})
-    for case, base in BASELINE.items():
+    pairs = [(case, base, TARGETS["overhead"]) for case, base in BASELINE.items()]
+    for case, base, target in pairs + [(case, base, None) for case, base in REPORTED_OVERHEAD]:
         for ranks in sorted({1, np_}):
             a, b = by.get((case, ranks)), by.get((base, ranks))
             if a and b:
-                out.append({"record": "overhead", "case": case, "baseline": base, "ranks": ranks,
-                            "added_cost": a["step_ms"] / b["step_ms"] - 1.0, "target": TARGETS["overhead"]})
+                rec = {"record": "overhead", "case": case, "baseline": base, "ranks": ranks,
+                       "added_cost": a["step_ms"] / b["step_ms"] - 1.0, "target": target}
+                if a.get("step_cpu_ms") and b.get("step_cpu_ms"):
+                    # the same in CPU time of the slowest rank: less disturbed by other jobs on the machine
+                    rec["added_cost_cpu"] = a["step_cpu_ms"] / b["step_cpu_ms"] - 1.0
+                out.append(rec)
     targets = []
     main = by.get(("dam_break_1e5", np_))
     if main:
@@ -399,7 +423,7 @@ def summarise(cases, np_):
         if s["record"] == "growth":
             targets.append((f"per-particle-step growth {s['from']} -> {s['to']}, np {s['ranks']}", s["ratio"],
                             "<=", TARGETS["growth"]))
-        if s["record"] == "overhead":
+        if s["record"] == "overhead" and s["target"] is not None:
             targets.append((f"added cost {s['case']} vs {s['baseline']}, np {s['ranks']}", s["added_cost"],
                             "<=", TARGETS["overhead"]))
     targets = [t + (6,) for t in targets] + [t + (27,) for t in _targets_27(cases, by, dams)]
@@ -470,8 +494,10 @@ def format_table(records):
         elif r["record"] == "growth":
             lines.append(f"growth np {r['ranks']}: {r['from']} -> {r['to']}: x{r['ratio']:.2f} per particle-step")
         elif r["record"] == "overhead":
+            cpu = f" (CPU {100 * r['added_cost_cpu']:+.0f} %)" if r.get("added_cost_cpu") is not None else ""
             lines.append(f"overhead np {r['ranks']}: {r['case']} vs {r['baseline']}: "
-                         f"{100 * r['added_cost']:+.0f} %")
+                         f"{100 * r['added_cost']:+.0f} %{cpu}" + ("" if r.get("target") is not None else
+                                                                   " (reported, no target)"))
         elif r["record"] == "targets":
             for t in r["targets"]:
                 lines.append(f"target {'met    ' if t['met'] else 'MISSED '} {t['what']}: {t['measured']:.3f} "
