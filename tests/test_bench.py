@@ -175,6 +175,8 @@ def test_attraction_case_is_the_records_configuration_against_the_same_pressure_
     # the same pressure model and constants on both sides: the added cost is the effect's
     assert att.pressure == base.pressure and att.pressure.model == "mph"
     assert att.l0 == base.l0 == 5.6e-6
+    # one dt for both (the MPH system depends on dt), below the attraction's capillary limit
+    assert att.time.dt_max == base.time.dt_max == 3.0e-7
     # about 1e5 particles: the R = 1 mm disc at l0 = 5.6 um
     assert 0.9e5 < 3.14159 * (1e-3 / att.l0) ** 2 < 1.1e5
 
@@ -183,7 +185,7 @@ def test_attraction_case_measured_in_process_times_the_effect():
     scene, overrides, drop, _ = bench.CASES["droplet_attraction_1e5"]
     rec = bench.measure_case(MPI.COMM_SELF, "droplet_attraction_1e5", scene, dict(overrides, l0=1e-4), drop, steps=2,
                              warmup=1, floor_reps=1)
-    assert rec["particles"] > 200 and rec["dt_s"] > 0
+    assert rec["particles"] > 200 and 0 < rec["dt_s"] <= 3.0e-7
     assert rec["stage_ms"]["effect_surface_tension"] > 0 and rec["stage_ms"]["ppe_solve"] > 0
 
 

@@ -100,10 +100,14 @@ CASES = {
     "droplet_potential_1e5": ("jobs/droplet_oscillation.toml",
                               {"l0": 5.6e-6, "surface_tension.model": "potential"}, (), "surface"),
     # issue 25: the attraction with the MPH pressure it is balanced by (cases.ATTRACTION_MPH, the records'
-    # configuration), against the same scene and pressure without surface tension: the effect's own cost
-    "droplet_mph_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, **MPH_PRESSURE}, ("surface_tension",),
-                        "surface"),
-    "droplet_attraction_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, **ATTRACTION_MPH}, (), "surface"),
+    # configuration), against the same scene and pressure without surface tension: the effect's own cost. Both
+    # at one dt: the MPH system (Lambda^-1 + (dt/rho) B B^T) depends on dt, and the attraction's capillary limit
+    # (3.10e-7 s here) halves the step the scene takes without it (6.27e-7 s); at those two dt the MPH solve
+    # cost 373 ms (CPU) without the effect and 47 ms with it, and the step with the effect read -18 % in CPU
+    "droplet_mph_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, "time.dt_max": 3.0e-7, **MPH_PRESSURE},
+                        ("surface_tension",), "surface"),
+    "droplet_attraction_1e5": ("jobs/droplet_oscillation.toml", {"l0": 5.6e-6, "time.dt_max": 3.0e-7,
+                                                                 **ATTRACTION_MPH}, (), "surface"),
     # the scene's particle shifting is left out of both: the overhead is surface tension + wetting's alone
     "sessile_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("surface_tension", "wetting", "shifting"), "surface"),
     "sessile_wetting_1e5": ("jobs/wetting_spread.toml", {"l0": 4.0e-6}, ("shifting",), "surface"),
