@@ -90,3 +90,40 @@ def line_particles(pos, kind, wall_normal, ptr, idx, pnd, pnd_max, reach, l0, de
                 beyond = True
                 break
         out[i] = not beyond
+
+
+@nb.njit(cache=True)
+def line_distance_weight(pos, ptr, idx, line, sel, band, psi):
+    """The Young term's band weight by the distance from the contact line (1/m), in place:
+
+        psi_i = 2 (1 - s_i/band) / band  for s_i < band,  0 otherwise,
+
+    for the owned ``sel`` particles, s_i = |x_i - x_L| the distance to the nearest
+    contact-line particle L (``line``, over the local particles, halo included; i
+    itself when it is one). int psi ds = 1 along an interface that starts at the
+    line. Why: the uncompensated Young force acts at the line; spread by the height
+    above the wall (``curvature_fit.local_contact_angle``) it is uniform along a
+    receding foot that lies flat on the wall, so the line particle has the same
+    Laplace pressure as its inner neighbours and nothing pushes it inwards: the
+    receding drops left their outermost particles on the wall
+    (docs/journal/contact_line.md section 11). Measured from the line, the
+    pressure is highest at the line particle and falls inwards, so it pushes the
+    line particle in first. A band particle with no line particle within
+    ``band`` has no line to carry and gets psi = 0."""
+    d = pos.shape[1]
+    for i in range(len(ptr) - 1):
+        if not sel[i]:
+            continue
+        best = 0.0 if line[i] else 1e300
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            if not line[j]:
+                continue
+            r2 = 0.0
+            for a in range(d):
+                dx = pos[j, a] - pos[i, a]
+                r2 += dx * dx
+            if r2 < best:
+                best = r2
+        s = np.sqrt(best) if best < 1e299 else 1e300
+        psi[i] = 2.0 * (1.0 - s / band) / band if s < band else 0.0

@@ -284,6 +284,41 @@ def gradient_scalar_rows(rows, pos, kind, ptr, idx, phi, re, coef, mask, use_min
 
 
 @nb.njit(cache=True)
+def repulsive_wall_gradient_rows(rows, pos, kind, ptr, idx, phi, re, coef, out):
+    """out_i += coef sum_{wall j} max(phi_j - phi_i, 0) r_ij/|r_ij|^2 w_ij for the owned
+    rows ``rows`` (units of phi per metre; wall: kind 1): the wall part of the unshifted
+    gradient with only the neighbours that push. Why: a wall particle is not liquid; its
+    pressure is the reaction that keeps the liquid out, so one at a lower pressure than a
+    free-surface particle (held at its Laplace pressure) must not draw that particle into
+    the wall lattice (the receding line's particle at the band's raised pressure sank
+    0.5 l0 into the pocket between two wall particles and stayed there while the drop
+    left it, docs/journal/contact_line.md section 11)."""
+    d = pos.shape[1]
+    cut2 = weight_cutoff2(re)
+    for k in range(len(rows)):
+        i = rows[k]
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            if kind[j] != 1:
+                continue
+            dp = phi[j] - phi[i]
+            if dp <= 0.0:
+                continue
+            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
+            if r2 >= cut2:
+                continue
+            w = weight(np.sqrt(r2), re)
+            if w == 0.0:
+                continue
+            f = coef * dp * w / r2
+            out[i, 0] += f * dx
+            if d > 1:
+                out[i, 1] += f * dy
+            if d > 2:
+                out[i, 2] += f * dz
+
+
+@nb.njit(cache=True)
 def gradient_scalar(pos, kind, ptr, idx, phi, re, coef, mask, use_min, out):
     """out_i = coef * sum_j (phi_j - phi_i') r_ij/|r_ij|^2 w_ij, coef = d/n0
     (units of phi per metre), for every owned row i.

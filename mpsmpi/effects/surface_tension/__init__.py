@@ -137,6 +137,22 @@ def _chord_needs_the_pressure_coupling(scene):
     return None
 
 
+def _line_weight_needs_the_pressure_coupling(scene):
+    st = scene.surface_tension
+    if scene.wetting.band_weight != "particle" and (st is None or st.model != "csf" or st.coupling != "pressure"):
+        return "band_weight", "applies to the CSF surface tension with coupling = 'pressure' only"
+    return None
+
+
+def _repulsive_wall_needs_the_standard_surface_gradient(scene):
+    st = scene.surface_tension
+    if scene.wetting.wall_pressure != "signed" and (st is None or st.model != "csf" or st.coupling != "pressure"
+                                                    or scene.pressure.surface_gradient != "standard"):
+        return "wall_pressure", ("applies to the CSF surface tension with coupling = 'pressure' and "
+                                 "pressure.surface_gradient = 'standard' only")
+    return None
+
+
 def _wetting_needs_a_wall(scene):
     return None if scene.walls else ("", "needs at least one [[wall]] to wet")
 
@@ -274,9 +290,23 @@ TABLES = (
                "least-squares line through the outermost surface particles at and above it within `fit_radius`, "
                "carried down the same way: the normal's fit reaches into the foot, which bends to theta0; CSF "
                "pressure coupling; docs/journal/contact_line.md section 10)"),
+        choice("band_weight", ("particle", "line"), "particle",
+               "the Young term's band weight psi (int psi ds = 1): `\"particle\"` (2 (1 - h/band)/band "
+               "sin(theta_i), by the particle's height h above the wall and its own normal's angle) or `\"line\"` "
+               "(2 (1 - s/band)/band, s the distance from the nearest contact-line particle, the outermost fluid "
+               "particle of a wall's first layer found by its place: the receding foot's pressure is then "
+               "highest at the line and pushes its particle in first; 0 with no line particle within the band; "
+               "CSF pressure coupling; docs/journal/contact_line.md section 11)"),
+        choice("wall_pressure", ("signed", "repulsive"), "signed",
+               "the wall neighbours' term in the pressure gradient of the free-surface rows: `\"signed\"` "
+               "((P_j - P_i), so a wall at a lower pressure than the particle's Laplace pressure draws it into "
+               "the wall lattice) or `\"repulsive\"` (max(P_j - P_i, 0): the wall pushes and never pulls; the "
+               "standard surface gradient; CSF pressure coupling; docs/journal/contact_line.md section 11)"),
     ), checks=(only_when("model", "gnbc", "slip_length", "slip_band"),),
         scene_checks=(_wetting_needs_surface_tension, _wetting_needs_a_wall, _gnbc_needs_the_pressure_coupling,
-                      _kept_line_particle_needs_the_pressure_coupling, _chord_needs_the_pressure_coupling)),
+                      _kept_line_particle_needs_the_pressure_coupling, _chord_needs_the_pressure_coupling,
+                      _line_weight_needs_the_pressure_coupling,
+                      _repulsive_wall_needs_the_standard_surface_gradient)),
 )
 # ---------------------------------------------------------------------------- end of the scene tables
 

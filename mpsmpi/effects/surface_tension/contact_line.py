@@ -39,13 +39,14 @@ from ...kernels.navier_slip import band_slip, young_traction
 from ...kernels.operators import laplacian_vector
 from ...kernels.curvature_fit import (contact_line_drag, local_contact_angle, lowest_in_band, outermost_surface,
                                       spread_from_points, wall_height, wetting_normals, young_contact_curvature)
-from ...kernels.line_particle import line_particles
+from ...kernels.line_particle import line_distance_weight, line_particles
 
 
 class NoContactLine:
     """No wetting: the curvature and normal pass unchanged."""
 
     needs_surface = False   # reads the stepper's free-surface flags at r^n (``state.surface_n``)
+    repulsive_wall = False  # the surface rows' wall term pushes only (``wetting.wall_pressure``, coupling.py)
 
     @classmethod
     def build(cls, scene, ctx, params, band):
@@ -83,6 +84,8 @@ class YoungContactLine(NoContactLine):
         self.theta0 = math.radians(wetting.contact_angle)
         self.line_friction = wetting.line_friction   # zeta, Pa s
         self.chord = wetting.cap_angle == "chord"    # theta_c from the cap's chord above the band
+        self.line_weight = wetting.band_weight == "line"   # psi by the distance from the line particle
+        self.repulsive_wall = wetting.wall_pressure == "repulsive"
         self.band = band                     # re_st l0, m
         self.fit_radius = fit_radius * l0    # m
         self.l0 = l0
@@ -110,7 +113,20 @@ class YoungContactLine(NoContactLine):
         local_contact_angle(state.pos, state.kind, state.normal, state.ptr, state.idx, normal, kappa, sel, self.band,
                             self.l0, th_w, psi)
         kappa, th_w = self._contact_line_curvature(state, sel, normal, kappa, th_w, psi)
+        if self.line_weight:
+            self._line_weight(state, psi)
         return kappa, th_w, psi
+
+    def _line_weight(self, state, psi):
+        """``wetting.band_weight = "line"``: the band's psi by the distance from the nearest
+        contact-line particle (``kernels.line_particle``: the outermost fluid particle of a
+        wall's first layer, by its place; at any n), in place. One halo message."""
+        l0 = self.l0
+        line = np.zeros(state.n_own, np.bool_)
+        line_particles(state.pos, state.kind, state.normal, state.ptr, state.idx, state.pnd, np.inf, self.band, l0,
+                       0.5 * l0, 0.85 * l0, line)
+        (line_all,) = state.with_halo(line)
+        line_distance_weight(state.pos, state.ptr, state.idx, line_all, psi > 0.0, self.band, psi)
 
     def _contact_line_curvature(self, state, surface, nfit, kappa, th_w, psi, passes=3):
         """(kappa, theta_w) of the wall band: the cap's curvature and wall angle

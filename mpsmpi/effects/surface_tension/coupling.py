@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...kernels import DUMMY, FLUID, MASK_FLUID_WALL, WALL
+from ...kernels import DUMMY, FLUID, MASK_FLUID, MASK_FLUID_WALL, WALL
 from ...kernels import csf as K
 from ...kernels.corrected_gradient import corrected_gradient_rows
 from ...kernels.interface_depth import interface_depth, interface_depth_within
-from ...kernels.operators import gradient_scalar_rows
+from ...kernels.operators import gradient_scalar_rows, repulsive_wall_gradient_rows
 from .contact_line import WallNormalBlend, YoungContactLine
 
 # a surface row whose corrective matrix has det below this fraction of a full
@@ -91,6 +91,12 @@ class PressureJump:
             # standard form reads only ~n_i/n0 of it (docs/journal/stability.md 10.4)
             corrected_gradient_rows(rows, state.pos, kind_p, state.ptr_pnd, state.idx_pnd, state.pressure,
                                     ctx.re_pnd, coef, MASK_FLUID_WALL, CORRECTED_DET_FLOOR, grad)
+        elif self.contact_line.repulsive_wall:
+            # ``wetting.wall_pressure = "repulsive"``: the walls push a surface particle, never pull it in
+            gradient_scalar_rows(rows, state.pos, kind_p, state.ptr_pnd, state.idx_pnd, state.pressure, ctx.re_pnd,
+                                 coef, MASK_FLUID, False, grad)
+            repulsive_wall_gradient_rows(rows, state.pos, kind_p, state.ptr_pnd, state.idx_pnd, state.pressure,
+                                         ctx.re_pnd, coef, grad)
         else:
             gradient_scalar_rows(rows, state.pos, kind_p, state.ptr_pnd, state.idx_pnd, state.pressure, ctx.re_pnd,
                                  coef, MASK_FLUID_WALL, False, grad)
