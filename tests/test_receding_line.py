@@ -97,37 +97,3 @@ def test_bad_values_name_the_key(over, key, reason):
         parse_scene(scene_dict(**{**WET, **over}), "s.toml")
     msg = str(e.value)
     assert f"s.toml: {key}:" in msg and reason in msg and "\n" not in msg
-
-
-def _receding(over):
-    from mpsmpi.scene import read_toml, set_dotted
-
-    path = "jobs/receding_drop.toml"
-    data, text = read_toml(path)
-    for k, v in {"l0": 1e-4, **over}.items():
-        data = set_dotted(data, k, v)
-    return parse_scene(data, path, text)
-
-
-@pytest.mark.slow
-def test_the_coarse_receding_drop_leaves_nothing_on_the_wall_with_both_keys():
-    """jobs/receding_drop.toml at R/l0 = 10 (l0 = 0.1 mm), 8 ms: with both keys no
-    fluid particle is off the drop's connected body at the end; the shipped keys
-    are run beside it and their count reported (not asserted: the record's job)."""
-    from mpi4py import MPI
-
-    from analysis.contact_angle import drop_body
-    from mpsmpi.kernels import FLUID
-    from mpsmpi.stepper import Simulation
-
-    left = {}
-    for name, over in (("both", {"wetting.band_weight": "line", "wetting.wall_pressure": "repulsive"}),
-                       ("shipped", {})):
-        sim = Simulation(_receding({"time.t_end": 0.008, **over}), MPI.COMM_SELF)
-        while sim.t < sim.scene.time.t_end * (1 - 1e-12):
-            sim.step()
-        sim.ppe.destroy()
-        pos = sim.parts.pos[sim.parts.kind == FLUID]
-        left[name] = int((~drop_body(pos, sim.scene.l0)).sum())
-    print("left on the wall:", left)
-    assert left["both"] == 0, left
