@@ -58,8 +58,8 @@ def census(sim, steps):
     states = []
     step_state = sim._step_state
 
-    def keep(dt):
-        st = step_state(dt)
+    def keep(dt, *args, **kw):
+        st = step_state(dt, *args, **kw)
         states.append(st)
         return st
 
