@@ -387,6 +387,8 @@ def _filter_d(ptr, idx, pos, n_own, cutoff2, inner2, ptr_o, idx_o, ptr_in, idx_i
             r2 = offset_from(pos, j, xi, yi, zi, d)[3]
             if r2 >= cutoff2:
                 continue
+            # the appends are written out as in _scan_d: one shared inline helper returning the three
+            # fills and a code doubled the 3D drop's neighbour stage (27 -> 52 ms at R/l0 = 10, session 23)
             if nnz == cap:
                 return i, 0
             idx_o[nnz] = j
