@@ -154,3 +154,17 @@ def test_a_growing_oscillation_is_no_lamb_period_whatever_its_period():
     # the 3D records take the same rule with their own target (5 %)
     assert period_record("c", 0.0095, dict(fit, period=0.0099), {}, 0.05, "3D")["passed"] is True
     assert period_record("c", 0.0095, dict(fit, period=0.0099, damping=-1.0), {}, 0.05, "3D")["passed"] is False
+
+
+def test_the_attraction_wetting_records_and_only_they_run_on_a_slip_wall():
+    # the wall's no-slip term pins a moving contact line (journal/attraction.md 11.3): the attraction's
+    # wetting records judge the equilibrium angle on a slip wall; its other records and the CSF ones keep no-slip
+    from mpsmpi.harness import validate
+
+    every = [c for group in validate.CASES.values() for c in group]
+    wetting = [c for c in every if c.group in ("wetting_spread", "sessile_drop_3d") and "model=attraction" in c.name]
+    assert len(wetting) == 7
+    for c in every:
+        if c.group in ("wetting_spread", "sessile_drop_3d") or "model=attraction" in c.name:
+            wall = load_scene(c.scene, c.overrides).viscosity.wall
+            assert wall == ("slip" if c in wetting else "no_slip"), c.name

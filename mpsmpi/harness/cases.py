@@ -46,6 +46,11 @@ SURFACE_MODELS = (
 ATTRACTION_MPH = {"surface_tension.model": "attraction", "surface_tension.gradient": "moment",
                   "surface_tension.gradient_weight": "stress_free",
                   "pressure.model": "mph", "pressure.bulk_modulus": 2.0e4, "pressure.bulk_viscosity": 1.0e-3}
+# the wetting records (2D wetting_spread, 3D sessile_drop_3d) on a slip wall: the records judge the equilibrium
+# angle, which the wall's tangential stress does not set, while the no-slip viscous term pins a moving contact
+# line (Huh & Scriven 1971; effects/viscosity.py) and held the attraction's advancing lines short of it
+# (2D 30 deg at 20 ms: 48.6 deg no-slip, 33.3 slip; 3D 60 deg 65.58 against 60.61; journal/attraction.md 11.3)
+ATTRACTION_WETTING = {**ATTRACTION_MPH, "viscosity.wall": "slip"}
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from functools import partial
 import numpy as np
 
 from . import cases, drops
-from .cases import ATTRACTION_MPH, OUT, SURFACE_MODELS, Case
+from .cases import ATTRACTION_MPH, ATTRACTION_WETTING, OUT, SURFACE_MODELS, Case
 from .records import G, period_record, record, run_info, still_tank_records
 from .validate3d import CASES as CASES_3D  # the 3D cases (issue 7, docs/journal/3d.md)
 
@@ -329,10 +329,11 @@ CASES_2D["droplet_oscillation"].append(Case("droplet_oscillation[model=attractio
 # the wetting records of issue 25's table (+-5 deg) on the CSF cases' sessile drop (jobs/wetting_spread.toml,
 # R/l0 = 20 on the floor, gravity, nu = 1e-4): the wetting weight of the liquid-solid pairs in n_a follows
 # from theta0 (effects.attraction.wetting_weight); the scene's line_friction is the CSF contact line's and
-# does not act here
+# does not act here; the wall is a slip wall (cases.ATTRACTION_WETTING: its no-slip viscous term pinned the
+# advancing lines, journal/attraction.md 11.3)
 CASES_2D["wetting_spread"] += [
     Case(f"wetting_spread[theta0={theta},model=attraction]", "jobs/wetting_spread.toml",
-         "equilibrium contact angle (deg)", wetting_spread, {**ATTRACTION_MPH, "wetting.contact_angle": float(theta)})
+         "equilibrium contact angle (deg)", wetting_spread, {**ATTRACTION_WETTING, "wetting.contact_angle": float(theta)})
     for theta in (30, 60, 90, 120, 150)]
 # two touching drops merging (5 %): merging_drops.toml's geometry in a scene without its CSF-only keys (the
 # group itself is issue 24's, drops.GROUPS_2D: the case joins it below)

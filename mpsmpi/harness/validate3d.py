@@ -28,7 +28,7 @@ from functools import partial
 import numpy as np
 
 from . import cases, drops
-from .cases import ATTRACTION_MPH, OUT, SURFACE_MODELS, Case
+from .cases import ATTRACTION_MPH, ATTRACTION_WETTING, OUT, SURFACE_MODELS, Case
 from .records import G, period_record, record, run_info, still_tank_records
 
 MODELS = ("csf", "potential")
@@ -194,7 +194,8 @@ CASES = {
 # 0.810) on the CSF records' scenes, nothing else changed: the Laplace sphere and the sessile drops as they are
 # (the sessile scene's line_friction belongs to the CSF contact line and does not act here), the mode-2 drop on
 # the 3D drop with the shipped settings (jobs/3d/droplet_mode2_shipped.toml: the set's csf-only keys would be
-# refused), as the 2D attraction drops run jobs/droplet_mode2_shipped.toml; the targets of the CSF records
+# refused), as the 2D attraction drops run jobs/droplet_mode2_shipped.toml; the targets of the CSF records; the
+# sessile drops on a slip wall, as the 2D wetting records (cases.ATTRACTION_WETTING)
 CASES["droplet_oscillation_3d"].append(
     Case("droplet_oscillation_3d[model=attraction,R/l0=10]", "jobs/3d/droplet_mode2_shipped.toml",
          drops.period_quantity(2, 2), lambda c, s, o: drops.drop_records(c, s, o, target=0.05), ATTRACTION_MPH))
@@ -202,7 +203,7 @@ CASES["laplace_sphere_3d"].append(Case("laplace_sphere_3d[model=attraction]", "j
                                        "Laplace pressure jump (Pa)", laplace_sphere_3d, ATTRACTION_MPH))
 CASES["sessile_drop_3d"] += [Case(f"sessile_drop_3d[theta0={theta},model=attraction]", "jobs/3d/sessile_drop.toml",
                                   "equilibrium contact angle (deg)", sessile_drop_3d,
-                                  {**ATTRACTION_MPH, "wetting.contact_angle": float(theta)})
+                                  {**ATTRACTION_WETTING, "wetting.contact_angle": float(theta)})
                              for theta in (60, 120)]
 
 
