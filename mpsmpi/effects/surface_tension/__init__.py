@@ -123,25 +123,21 @@ def _gnbc_needs_the_pressure_coupling(scene):
     return None
 
 
-def _kept_line_particle_needs_the_pressure_coupling(scene):
-    st = scene.surface_tension
-    if scene.wetting.line_particle != "flag" and (st is None or st.model != "csf" or st.coupling != "pressure"):
-        return "line_particle", "applies to the CSF surface tension with coupling = 'pressure' only"
-    return None
+def _csf_pressure_coupling_only(key, off):
+    """The scene check of a ``[wetting]`` key that acts on the CSF jump held by the PPE
+    (``coupling = "pressure"``) only: a value other than ``off`` with any other model is refused."""
+    def check(scene):
+        st = scene.surface_tension
+        if getattr(scene.wetting, key) != off and (st is None or st.model != "csf" or st.coupling != "pressure"):
+            return key, "applies to the CSF surface tension with coupling = 'pressure' only"
+        return None
+    check.__name__ = f"_{key}_needs_the_pressure_coupling"
+    return check
 
 
-def _chord_needs_the_pressure_coupling(scene):
-    st = scene.surface_tension
-    if scene.wetting.cap_angle != "normal" and (st is None or st.model != "csf" or st.coupling != "pressure"):
-        return "cap_angle", "applies to the CSF surface tension with coupling = 'pressure' only"
-    return None
-
-
-def _line_weight_needs_the_pressure_coupling(scene):
-    st = scene.surface_tension
-    if scene.wetting.band_weight != "particle" and (st is None or st.model != "csf" or st.coupling != "pressure"):
-        return "band_weight", "applies to the CSF surface tension with coupling = 'pressure' only"
-    return None
+_kept_line_particle_needs_the_pressure_coupling = _csf_pressure_coupling_only("line_particle", "flag")
+_chord_needs_the_pressure_coupling = _csf_pressure_coupling_only("cap_angle", "normal")
+_line_weight_needs_the_pressure_coupling = _csf_pressure_coupling_only("band_weight", "particle")
 
 
 def _repulsive_wall_needs_the_standard_surface_gradient(scene):
