@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 
 from .curvature_fit import nearest_wall
+from .operators import distance2
 
 
 @nb.njit(cache=True)
@@ -110,20 +111,13 @@ def line_distance_weight(pos, ptr, idx, line, sel, band, psi):
     pressure is highest at the line particle and falls inwards, so it pushes the
     line particle in first. A band particle with no line particle within
     ``band`` has no line to carry and gets psi = 0."""
-    d = pos.shape[1]
     for i in range(len(ptr) - 1):
         if not sel[i]:
             continue
-        best = 0.0 if line[i] else 1e300
+        best = 0.0 if line[i] else np.inf     # no line particle in the row: s = inf, psi = 0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            if not line[j]:
-                continue
-            r2 = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
-            if r2 < best:
-                best = r2
-        s = np.sqrt(best) if best < 1e299 else 1e300
+            if line[j]:
+                best = min(best, distance2(pos, i, j))
+        s = np.sqrt(best)
         psi[i] = 2.0 * (1.0 - s / band) / band if s < band else 0.0
