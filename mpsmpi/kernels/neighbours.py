@@ -298,8 +298,7 @@ def _search(pos, gid, n_own, cutoff, radii, fill, cells, cell, span):
     caps = [int(1.15 * expect) + 64] + [int(1.15 * expect * (r / cutoff) ** d) + 64 for r in radii]
     if fill is not None:
         caps = [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps, fill)] + caps[len(fill):]
-    caps += [0] * (3 - len(caps))
-    r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
+    caps, r2 = _three_lists(caps, radii)
     # one rank, the particles already sorted (the stepper's) and the cells a longer list's: the
     # list is symmetric and its rows' order ascending local index, so each pair is tested once
     # (half the distance tests) and the lower halves are the upper halves' transpose. Only on
@@ -347,6 +346,13 @@ def _from_upper_half(ptr_u, idx_u):
             out[low[i]] = j
             low[i] += 1
     return ptr, out
+
+
+def _three_lists(caps, radii):
+    """The scan's and the filter's three buffers (the list and two sub-lists): ``caps`` padded
+    with empty buffers, and the sub-lists' squared radii (m^2) padded with -1 (no entry is
+    below it), for the ``len(radii)`` (<= 2) sub-lists asked for."""
+    return caps + [0] * (3 - len(caps)), [r * r for r in radii] + [-1.0] * (2 - len(radii))
 
 
 def _written(kernel, n_own, caps, n_lists):
@@ -441,8 +447,7 @@ def filtered_list(ptr, idx, pos, n_own, cutoff, inner=None, fill=None):
     caps = [len(idx) + 64] + [int(1.15 * len(idx) * (r / cutoff) ** d) + 64 for r in radii]
     if fill is not None:
         caps = [caps[0]] + [max(c, int(1.03 * f * n_own) + 64) for c, f in zip(caps[1:], fill[1:])]
-    caps += [0] * (3 - len(caps))
-    r2 = [r * r for r in radii] + [-1.0] * (2 - len(radii))
+    caps, r2 = _three_lists(caps, radii)
     return _written(lambda ptrs, bufs, start: _filter(ptr, idx, pos, n_own, cutoff * cutoff, r2[0], ptrs[0],
                                                       bufs[0], ptrs[1], bufs[1], r2[1], ptrs[2], bufs[2], start),
                     n_own, caps, 1 + len(radii))
