@@ -302,8 +302,8 @@ class Simulation:
         every = self.scene.parallel.rebalance_every
         due = (self._kept is None or len(self._kept.pos) != self.parts.n
                or bool(every and self.step_no % every == 0 and self.step_no))
-        moved = 0.0 if due else math.sqrt(max_displacement2(self.parts.pos, self._kept.pos))
-        return self.reducer.max(float("inf") if due else moved) > 0.5 * self.keep_skin
+        moved = math.inf if due else math.sqrt(max_displacement2(self.parts.pos, self._kept.pos))
+        return self.reducer.max(moved) > 0.5 * self.keep_skin
 
     def _step_state(self, dt, build=True):
         """The step's local arrays: the owned particles and their halo copies within the list
