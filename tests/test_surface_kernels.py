@@ -254,6 +254,42 @@ def test_halo_layout_independent(c2):
     assert np.allclose(part["normal"], full["normal"][order][:n_own], atol=1e-12)
 
 
+@pytest.mark.parametrize("d", [2, 3])
+def test_fused_normals_and_delta_equal_the_separate_kernels(d):
+    # the fitting estimators' one pass (csf.surface_delta_colour): the same bits as the count normal,
+    # the delta in its frame and the colour normal one after the other, on a disordered drop with a
+    # wall row (counted by the mask of wetting scenes), a coincident pair and a halo
+    from mpsmpi.kernels.curvature_fit import colour_normal
+
+    rng = np.random.default_rng(11 + d)
+    g = grid(d, 9)
+    inside = np.linalg.norm(g, axis=1) < (7 if d == 2 else 5)
+    p = (g[inside] + rng.uniform(-0.2, 0.2, (int(inside.sum()), d))) * L0
+    wall = np.zeros((17, d))
+    wall[:, 0] = np.arange(-8, 9)
+    wall[:, 1] = -8.0 if d == 2 else -6.0
+    p = np.vstack([p, p[:1], wall * L0])
+    n = len(p)
+    kind = np.zeros(n, np.int8)
+    kind[-17:] = 1
+    n_own = n - 30                      # the last 30 (the wall row among them) as a halo
+    cst = csf.csf_constants(d, calibrate=False)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n_own, csf.required_list_radius(3.1 * L0, L0) * 1.1)
+    pnd = np.zeros(n_own)
+    number_density(p, kind, ptr, idx, 2.1 * L0, FLUID, pnd)
+    surf = np.zeros(n, bool)
+    surf[:n_own] = free_surface(pnd, lattice_constants(d, 2.1)[0], BETA)
+    surf[n_own:] = rng.uniform(size=30) < 0.5
+    for mask in (FLUID, np.array([True, True, False])):
+        sep = csf.surface_normal_delta(p, kind, ptr, idx, surf, L0, cst, mask=mask)
+        colour = np.full((n_own, d), 5.0)
+        colour_normal(p, kind, ptr, idx, cst.re_st * L0, mask, surf[:n_own], colour)
+        delta, colour2 = csf.surface_delta_colour(p, kind, ptr, idx, surf, L0, cst, mask=mask)
+        assert np.array_equal(delta, sep["delta"]) and np.array_equal(colour2, colour)
+        assert np.all(delta[surf[:n_own]] > 0) and np.all(delta[~surf[:n_own]] == 0)
+        assert np.all(np.abs(np.linalg.norm(colour2[surf[:n_own]], axis=1) - 1) < 1e-12)
+
+
 def test_sphere_curvature_3d():
     c3 = csf.csf_constants(3)
     for R in (6, 10):

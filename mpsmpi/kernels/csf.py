@@ -105,7 +105,8 @@ import numpy as np
 from mpsmpi import lattice_sums as ls
 from mpsmpi.kernels import MASK_FLUID
 from mpsmpi.kernels.curvature_fit import spread_from_points
-from mpsmpi.kernels.operators import coordinates, distance2, neighbour_count, offset_from
+from mpsmpi.kernels.operators import (coordinates, distance2, neighbour_count, offset_from, store_row,
+                                      weight_cutoff2)
 
 
 def required_list_radius(re_st, l0):
@@ -566,6 +567,23 @@ def surface_normal_delta(pos, kind, ptr, idx, surface, l0, consts, mask=MASK_FLU
     return {"normal": normal, "delta": _delta(pos, ptr, idx, normal, sel, l0, consts, delta_width)}
 
 
+def surface_delta_colour(pos, kind, ptr, idx, surface, l0, consts, mask=MASK_FLUID, delta_width=1.2):
+    """(delta, colour): :func:`surface_normal_delta`'s ``delta`` (1/m) and the colour-gradient normal of
+    ``curvature_fit.colour_normal`` within re_st (outward unit, (n_own, d)), the two arrays a fitting
+    estimator reads, in one pass over the surface rows (:func:`normals_and_delta`): the same bits as the
+    three kernels (count normal, delta, colour normal) one after the other, the rows walked once for
+    the counts and the colour gradient and once for the delta instead of three times, without the count
+    normal's array and its counts' (at 1.3e3 particles the three calls and their glue were 0.3 of the
+    pressure solve; docs/journal/performance.md, session s24-small)."""
+    sel = _local_selection(pos, surface)
+    n_own = len(ptr) - 1
+    delta = np.zeros(n_own)
+    colour = np.zeros((n_own, pos.shape[1]))
+    normals_and_delta(pos, kind, ptr, idx, consts.re_st * l0, l0, mask, sel, delta_width * l0,
+                      required_list_radius(consts.re_st * l0, l0), delta, colour)
+    return delta, colour
+
+
 def _local_selection(pos, surface):
     """``surface`` over every local particle (halo entries not given count as not surface)."""
     sel = np.zeros(len(pos), np.bool_)
@@ -624,3 +642,123 @@ def surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, out):
             t2 = r2 - dn * dn
             acc += math.exp(-t2 * inv2s2)
         out[i] = 1.0 / (l0 * acc * norm)
+
+
+@nb.njit(cache=True, inline="always")
+def _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, norm, delta, colour, d):
+    r2max = re_st * re_st
+    own = l0 * l0 < r2max
+    c2 = cutoff * cutoff
+    inv2s2 = 1.0 / (2.0 * s * s)
+    cut2 = weight_cutoff2(re_st)
+    for i in range(len(ptr) - 1):
+        if not sel[i]:
+            delta[i] = 0.0
+            store_row(colour, i, 0.0, 0.0, 0.0)
+            continue
+        x, y, z = coordinates(pos, i, d)
+        # the stencil counts (``_stencil_counts``) and the colour gradient (``_colour_normal``), each
+        # summed in its own scalars in list order as there
+        c0 = c1 = c2_ = c3 = c4 = c5 = 0.0
+        if own and mask[kind[i]]:
+            c0 = c1 = c2_ = c3 = c4 = c5 = 1.0
+        g0 = g1 = g2 = 0.0
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            if not mask[kind[j]]:
+                continue
+            dx, dy, dz, base = offset_from(pos, j, x, y, z, d)
+            if base - 2.0 * l0 * dx + l0 * l0 < r2max:
+                c0 += 1.0
+            if base + 2.0 * l0 * dx + l0 * l0 < r2max:
+                c1 += 1.0
+            if d > 1:
+                if base - 2.0 * l0 * dy + l0 * l0 < r2max:
+                    c2_ += 1.0
+                if base + 2.0 * l0 * dy + l0 * l0 < r2max:
+                    c3 += 1.0
+            if d > 2:
+                if base - 2.0 * l0 * dz + l0 * l0 < r2max:
+                    c4 += 1.0
+                if base + 2.0 * l0 * dz + l0 * l0 < r2max:
+                    c5 += 1.0
+            if base >= cut2:
+                continue
+            r = math.sqrt(base)
+            if r >= re_st or r == 0.0:
+                continue
+            w = re_st / r - 1.0
+            g0 += w * dx / r
+            if d > 1:
+                g1 += w * dy / r
+            if d > 2:
+                g2 += w * dz / r
+        # the count normal n = -(N(x + l0 e_a) - N(x - l0 e_a))_a / |.| (``surface_normal``)
+        n0 = -(c0 - c1)
+        n1 = -(c2_ - c3) if d > 1 else 0.0
+        n2 = -(c4 - c5) if d > 2 else 0.0
+        q = n0 * n0
+        if d > 1:
+            q += n1 * n1
+        if d > 2:
+            q += n2 * n2
+        if q > 0.0:
+            q = 1.0 / math.sqrt(q)
+        n0 *= q
+        n1 *= q
+        n2 *= q
+        # the delta over the flagged neighbours in the count normal's frame (``surface_delta``)
+        acc = 1.0
+        for p in range(ptr[i], ptr[i + 1]):
+            j = idx[p]
+            if not sel[j]:
+                continue
+            dx, dy, dz, r2 = offset_from(pos, j, x, y, z, d)
+            dn = dx * n0
+            if d > 1:
+                dn += dy * n1
+            if d > 2:
+                dn += dz * n2
+            if r2 >= c2:
+                continue
+            t2 = r2 - dn * dn
+            acc += math.exp(-t2 * inv2s2)
+        delta[i] = 1.0 / (l0 * acc * norm)
+        # the colour normal n = -g/|g| (``_colour_normal``)
+        q = g0 * g0
+        if d > 1:
+            q += g1 * g1
+        if d > 2:
+            q += g2 * g2
+        if q > 0.0:
+            q = -1.0 / math.sqrt(q)
+            g0 *= q
+            g1 *= q
+            g2 *= q
+        store_row(colour, i, g0, g1, g2)
+
+
+@nb.njit(cache=True)
+def normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, delta, colour):
+    """Per selected owned row i, from one walk of its list for the masked neighbours and one for the
+    flagged ones (``sel`` covers the halo):
+
+    * the count normal of :func:`surface_normal`, n_c = -(N(x_i + l0 e_a) - N(x_i - l0 e_a))_a / |.|,
+      N the masked particles within re_st (m) of the stencil point (kept in registers, not returned);
+    * ``delta`` (1/m), :func:`surface_delta` in the frame of n_c: 1 / (l0 eta_i),
+      eta_i = l0^(d-1) sum_{j flagged, r_ij < cutoff, j = i incl.} G_s(t_ij), G_s the normalised
+      Gaussian of width s (m) in the d-1 tangential directions;
+    * ``colour`` (outward unit, (n_own, d)), ``curvature_fit.colour_normal`` within re_st:
+      n_i = -g_i/|g_i|, g_i = sum_j w(r_ij) r_ij/r_ij, w = re_st/r - 1 (MPS weight).
+
+    Each sum in the operations and order of those kernels: the same bits (tests/test_surface_kernels.py).
+    Unselected rows get 0. (Dimension as a literal, as in kernels/operators.py.)"""
+    d = pos.shape[1]
+    # the Gaussian's norm as ``surface_delta`` takes it (the run-time d's powers: the same bits)
+    norm = l0 ** (d - 1) / ((2.0 * math.pi) ** (0.5 * (d - 1)) * s ** (d - 1))
+    if d == 2:
+        _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, norm, delta, colour, 2)
+    elif d == 3:
+        _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, norm, delta, colour, 3)
+    else:
+        _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, norm, delta, colour, d)

@@ -2,7 +2,7 @@
 
 Every estimator runs the CSF count pipeline (``kernels.csf.surface_curvature``,
 which also gives the surface delta and the count normal; the fitted ones run
-only those two parts, ``surface_normal_delta``), then
+only its delta, with the colour normal, ``surface_delta_colour``), then
 
 * ``CountCurvature`` (``curvature = "count"``): keeps its curvature, read from
   the depth-corrected step-weight count n_st2 (SPEC.md; calibrated on
@@ -29,8 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ...kernels import csf as K
-from ...kernels.curvature_fit import (colour_normal, fitted_curvature_points, outermost_surface,
-                                      surface_fade_weight)
+from ...kernels.curvature_fit import fitted_curvature_points, outermost_surface, surface_fade_weight
 from ...kernels.height_fit import height_fit_correction, height_fit_curvature
 from .smoothing import FILTERS, FlaggedPoints, OuterPoints, WeightedPoints
 
@@ -90,16 +89,13 @@ class FittedCurvature(CountCurvature):
         self.n0 = n0
         self.beta = beta
 
-    def _kernel(self, state, surface):
-        # the fit replaces the count curvature: only the count normal and the delta are read
-        return K.surface_normal_delta(state.pos, state.kind, state.ptr, state.idx, surface, self.l0, self.consts,
-                                      mask=self.mask)
-
-    def _colour_normal(self, state, sel):
-        normal = np.zeros((state.n_own, state.dim))
-        colour_normal(state.pos, state.kind, state.ptr, state.idx, self.consts.re_st * self.l0, self.mask, sel,
-                      normal)
-        return normal
+    def _delta_and_normal(self, state, surface):
+        """({"delta", "normal"}, colour normal): the fit replaces the count curvature, so of the count
+        pipeline only the delta (in the count normal's frame) is read; the estimate's normal is the colour
+        normal within re_st. Both from one pass (``K.surface_delta_colour``); "normal" is the colour's."""
+        delta, colour = K.surface_delta_colour(state.pos, state.kind, state.ptr, state.idx, surface, self.l0,
+                                               self.consts, mask=self.mask)
+        return {"normal": colour, "delta": delta}, colour
 
     def _fit(self, state, normal_all, surface, points):
         n, d = state.n_own, state.dim
@@ -122,8 +118,7 @@ class FittedCurvature(CountCurvature):
         return w
 
     def estimate(self, state, surface):
-        out = self._kernel(state, surface)
-        normal = self._colour_normal(state, surface[: state.n_own])
+        out, normal = self._delta_and_normal(state, surface)
         if self.fade > 0:   # the normals and the fade weights in one halo message
             normal_all, weight = state.with_halo(normal, self._fade_weights(state, surface))
             points, fit_points = WeightedPoints(surface, weight), weight
@@ -131,7 +126,6 @@ class FittedCurvature(CountCurvature):
             normal_all = state.halo_values(normal)
             points, fit_points = FlaggedPoints(surface), surface
         kappa, nfit = self._fit(state, normal_all, surface, fit_points)
-        out["normal"] = normal
         return CurvatureEstimate(out, kappa, nfit, points)
 
 
@@ -140,9 +134,8 @@ class OuterFittedCurvature(FittedCurvature):
 
     def estimate(self, state, surface):
         n = state.n_own
-        out = self._kernel(state, surface)
+        out, normal = self._delta_and_normal(state, surface)
         sel = surface[:n]
-        normal = self._colour_normal(state, sel)
         normal_all = state.halo_values(normal)
         outer = np.zeros(n, np.bool_)
         outermost_surface(state.pos, state.kind, state.ptr, state.idx, normal, sel, 0.5 * self.l0, 0.85 * self.l0,
@@ -150,7 +143,6 @@ class OuterFittedCurvature(FittedCurvature):
         outer = state.halo_values(outer.astype(np.float64)) > 0.5
         kappa, nfit = self._fit(state, normal_all, outer, outer)
         nfit[~outer[:n]] = normal[~outer[:n]]
-        out["normal"] = normal
         return CurvatureEstimate(out, kappa, nfit, OuterPoints(surface, outer))
 
 
