@@ -81,18 +81,17 @@ def colour_normal(pos, kind, ptr, idx, re, mask, sel, out):
 
 
 @nb.njit(cache=True)
-def _solve(A, b):
-    """Gaussian elimination with partial pivoting; returns (x, ok)."""
-    n = len(b)
-    M = A.copy()
-    v = b.copy()
+def _eliminate(M, v, x):
+    """Gaussian elimination with partial pivoting of M x = v in place (M and v are overwritten,
+    x the solution); returns ok (False on a pivot below 1e-14: x then not written)."""
+    n = len(v)
     for k in range(n):
         p = k
         for r in range(k + 1, n):
             if abs(M[r, k]) > abs(M[p, k]):
                 p = r
         if abs(M[p, k]) < 1e-14:
-            return v, False
+            return False
         if p != k:
             for c in range(n):
                 M[k, c], M[p, c] = M[p, c], M[k, c]
@@ -102,13 +101,36 @@ def _solve(A, b):
             for c in range(k, n):
                 M[r, c] -= f * M[k, c]
             v[r] -= f * v[k]
-    x = np.zeros(n)
     for k in range(n - 1, -1, -1):
         s = v[k]
         for c in range(k + 1, n):
             s -= M[k, c] * x[c]
         x[k] = s / M[k, k]
+    return True
+
+
+@nb.njit(cache=True)
+def _solve(A, b):
+    """Gaussian elimination with partial pivoting; returns (x, ok)."""
+    M = A.copy()
+    v = b.copy()
+    x = np.zeros(len(b))
+    if not _eliminate(M, v, x):
+        return v, False
     return x, True
+
+
+@nb.njit(cache=True)
+def _solve_into(A, b, M, v, x):
+    """``_solve`` into the caller's work arrays M (n, n), v (n) and the solution x (n), kept over a
+    kernel's rows: the fits solve one small system per surface particle, and its three arrays were a
+    sixth of the 2D fit's time (session s24-small). Returns ok."""
+    n = len(b)
+    for r in range(n):
+        v[r] = b[r]
+        for c in range(n):
+            M[r, c] = A[r, c]
+    return _eliminate(M, v, x)
 
 
 @nb.njit(cache=True)
@@ -127,23 +149,31 @@ def tangent_frame(n, d):
     """Unit tangents (t1, t2) of the unit normal n (t2 = 0 in 2D): the frame of the height fits."""
     t1 = np.zeros(d)
     t2 = np.zeros(d)
+    tangent_frame_into(n, d, t1, t2)
+    return t1, t2
+
+
+@nb.njit(cache=True)
+def tangent_frame_into(n, d, t1, t2):
+    """``tangent_frame`` into the caller's t1, t2 (d), for a kernel that keeps them over its rows
+    (t2 must hold zeros in 2D, where it is not written)."""
     if d == 2:
         t1[0] = -n[1]
         t1[1] = n[0]
-        return t1, t2
+        return
     ax = 0 if abs(n[0]) < 0.9 else 1
-    e = np.zeros(3)
-    e[ax] = 1.0
-    t1[0] = n[1] * e[2] - n[2] * e[1]
-    t1[1] = n[2] * e[0] - n[0] * e[2]
-    t1[2] = n[0] * e[1] - n[1] * e[0]
+    e0 = 1.0 if ax == 0 else 0.0
+    e1 = 1.0 if ax == 1 else 0.0
+    e2 = 0.0
+    t1[0] = n[1] * e2 - n[2] * e1
+    t1[1] = n[2] * e0 - n[0] * e2
+    t1[2] = n[0] * e1 - n[1] * e0
     s = math.sqrt(t1[0] ** 2 + t1[1] ** 2 + t1[2] ** 2)
     for a in range(3):
         t1[a] /= s
     t2[0] = n[1] * t1[2] - n[2] * t1[1]
     t2[1] = n[2] * t1[0] - n[0] * t1[2]
     t2[2] = n[0] * t1[1] - n[1] * t1[0]
-    return t1, t2
 
 
 @nb.njit(cache=True)
@@ -350,6 +380,15 @@ def fitted_curvature_points(pos, ptr, idx, normal_all, surf, pts, radius, kmax, 
     """
     d = pos.shape[1]
     nb_ = 3 if d == 2 else 6
+    # the rows' work arrays once (each row sets what it reads: A and rhs from 0, phi per point)
+    t1 = np.zeros(d)
+    t2 = np.zeros(d)
+    A = np.zeros((nb_, nb_))
+    rhs = np.zeros(nb_)
+    phi = np.zeros(nb_)
+    M = np.empty((nb_, nb_))
+    v = np.empty(nb_)
+    x = np.empty(nb_)
     for i in range(len(ptr) - 1):
         out[i] = 0.0
         for a in range(d):
@@ -362,10 +401,9 @@ def fitted_curvature_points(pos, ptr, idx, normal_all, surf, pts, radius, kmax, 
             nn += n[a] * n[a]
         if nn < 0.5:
             continue
-        t1, t2 = tangent_frame(n, d)
-        A = np.zeros((nb_, nb_))
-        rhs = np.zeros(nb_)
-        phi = np.zeros(nb_)
+        tangent_frame_into(n, d, t1, t2)
+        A[:, :] = 0.0
+        rhs[:] = 0.0
         count = 0
         ng = n_ghost[i]
         for q in range(ptr[i] - 1 - ng, ptr[i + 1]):
@@ -415,8 +453,7 @@ def fitted_curvature_points(pos, ptr, idx, normal_all, surf, pts, radius, kmax, 
             count += 1
         if count < nb_ + 1:
             continue
-        x, ok = _solve(A, rhs)
-        if not ok:
+        if not _solve_into(A, rhs, M, v, x):
             continue
         out[i] = fitted_graph(x, n, t1, t2, radius, kmax, nfit[i])
 

@@ -32,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .curvature_fit import _solve, fitted_graph, quadric_basis, tangent_frame
+from .curvature_fit import _solve, _solve_into, fitted_graph, quadric_basis, tangent_frame, tangent_frame_into
 
 
 @nb.njit(cache=True)
@@ -76,6 +76,16 @@ def height_fit_curvature(pos, ptr, idx, normal_all, surf, pts, radius, degree, k
     d = pos.shape[1]
     nb_ = degree + 1 if d == 2 else 6
     phi = np.zeros(nb_)
+    # the rows' work arrays once (each row sets what it reads; as in curvature_fit.fitted_curvature_points)
+    t1 = np.zeros(d)
+    t2 = np.zeros(d)
+    A = np.zeros((nb_, nb_))
+    rhs = np.zeros(nb_)
+    m4 = np.zeros(nb_)      # sum w phi |xi|^4: the circle's quartic term as the fit sees it
+    work_m = np.empty((nb_, nb_))
+    work_v = np.empty(nb_)
+    x = np.empty(nb_)
+    g = np.empty(nb_)
     for i in range(len(ptr) - 1):
         out[i] = 0.0
         quartic[i] = 0.0
@@ -91,10 +101,10 @@ def height_fit_curvature(pos, ptr, idx, normal_all, surf, pts, radius, degree, k
         if nn < 0.5:
             continue
         h = radius[i]
-        t1, t2 = tangent_frame(n, d)
-        A = np.zeros((nb_, nb_))
-        rhs = np.zeros(nb_)
-        m4 = np.zeros(nb_)      # sum w phi |xi|^4: the circle's quartic term as the fit sees it
+        tangent_frame_into(n, d, t1, t2)
+        A[:, :] = 0.0
+        rhs[:] = 0.0
+        m4[:] = 0.0
         count = 0
         for q in range(ptr[i] - 1, ptr[i + 1]):
             j = i if q == ptr[i] - 1 else idx[q]
@@ -130,14 +140,12 @@ def height_fit_curvature(pos, ptr, idx, normal_all, surf, pts, radius, degree, k
             count += 1
         if count < nb_ + 1:
             continue
-        x, ok = _solve(A, rhs)
-        if not ok:
+        if not _solve_into(A, rhs, work_m, work_v, x):
             continue
         out[i] = fitted_graph(x, n, t1, t2, h, kmax, nfit[i])
         offset[i] = x[0] * h
         if degree == 2 or d == 3:
-            g, ok = _solve(A, m4)
-            if ok:
+            if _solve_into(A, m4, work_m, work_v, g):
                 quartic[i] = g[2] if d == 2 else g[3] + g[5]
 
 
