@@ -13,7 +13,8 @@ import pytest
 from mpsmpi import lattice_sums as ls
 from mpsmpi.free_surface import free_surface
 from mpsmpi.kernels.curvature_fit import (colour_normal, fitted_curvature_points, spread_from_points,
-                                          spread_weights, spread_with_weights, surface_fade_weight)
+                                          spread_keeping, spread_weights, spread_with_weights,
+                                          surface_fade_weight, weightless_rows)
 from mpsmpi.kernels.neighbours import build_neighbour_list
 from mpsmpi.kernels.operators import lattice_constants, number_density
 from mpsmpi.scene import SceneError, load_scene
@@ -108,6 +109,39 @@ def test_passes_over_weights_taken_once_are_spread_from_points_bit_for_bit():
         spread_from_points(p, ptr, idx, k, surf, pts, 3.1, a)
         spread_with_weights(*weights, k, surf, pts, b)
         assert np.array_equal(a.view(np.int64), b.view(np.int64)) and a.any()
+        k = a
+
+
+def test_one_call_passes_keep_the_bits_of_the_pass_and_its_where():
+    """``WeightedPoints``' pass in one call (``spread_keeping``, its kept rows from
+    ``weightless_rows``): the bits of the pass into zeros followed by np.where(keep, kappa, pass)
+    with keep = the flagged rows whose mean of ones is <= 0, isolated flagged rows included."""
+    p = disc()
+    p = np.vstack([p, [[R + 6.0, 0.0]]])       # a flagged particle with no point within 3.1
+    n = len(p)
+    p = p + np.random.default_rng(5).normal(0.0, 0.05, p.shape)
+    ptr, idx = build_neighbour_list(p, np.arange(n), n, 4.0)
+    pnd = np.zeros(n)
+    number_density(p, np.zeros(n, np.int64), ptr, idx, 2.1, ALL, pnd)
+    surf = pnd < BETA * N0
+    pts = np.zeros(n)
+    surface_fade_weight(pnd, N0, BETA, 0.1, surf, pts)
+    pts[-1] = 0.0                              # ... and carries no weight itself
+    weights = spread_weights(p, ptr, idx, surf, pts, 3.1)
+    near = np.zeros(n)
+    spread_with_weights(*weights, np.ones(n), surf, pts, near)
+    keep = surf & (near <= 0.0)
+    keep2 = np.ones(n, np.bool_)
+    weightless_rows(weights[0], weights[2], surf, pts, keep2)
+    assert np.array_equal(keep, keep2) and keep[-1] and keep.sum() < surf.sum()
+    k = np.random.default_rng(6).normal(1.0, 0.1, n)
+    for _ in range(3):
+        ks = np.zeros(n)
+        spread_with_weights(*weights, k, surf, pts, ks)
+        a = np.where(keep, k, ks)
+        b = np.full(n, 7.0)
+        spread_keeping(*weights, k, surf, pts, keep2, b)
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
         k = a
 
 

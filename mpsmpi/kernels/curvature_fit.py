@@ -358,6 +358,47 @@ def spread_with_weights(wptr, wj, ww, field, surf, pts, out):
 
 
 @nb.njit(cache=True)
+def spread_keeping(wptr, wj, ww, field, surf, pts, keep, out):
+    """One smoothing pass of weighted points: out_i = field_i on the ``keep`` rows, else the
+    ``spread_with_weights`` mean of ``field`` (0 off ``surf``), the same operations: the pass
+    and its ``np.where`` in one call (``smoothing.WeightedPoints``, 4-8 passes a step)."""
+    for i in range(len(wptr) - 1):
+        if keep[i]:
+            out[i] = field[i]
+            continue
+        out[i] = 0.0
+        if not surf[i]:
+            continue
+        s = 0.0
+        ws = 0.0
+        pi = pts[i] * 1.0
+        if pi > 0.0:
+            s = pi * field[i]
+            ws = pi
+        for q in range(wptr[i], wptr[i + 1]):
+            w = ww[q]
+            s += w * field[wj[q]]
+            ws += w
+        if ws > 0.0:
+            out[i] = s / ws
+
+
+@nb.njit(cache=True)
+def weightless_rows(wptr, ww, surf, pts, out):
+    """out_i = ``surf``_i and no weight at i: its own p_i and the weights of ``spread_weights`` sum
+    to no more than 0 (the rows a weighted smoothing leaves as they are; the sum as
+    ``spread_with_weights`` takes it, where such a row's mean of ones is 0 and any other's 1)."""
+    for i in range(len(wptr) - 1):
+        ws = 0.0
+        pi = pts[i] * 1.0
+        if pi > 0.0:
+            ws = pi
+        for q in range(wptr[i], wptr[i + 1]):
+            ws += ww[q]
+        out[i] = surf[i] and not ws > 0.0
+
+
+@nb.njit(cache=True)
 def fitted_curvature_normal(pos, ptr, idx, normal_all, surf, radius, kmax, ghosts, n_ghost, out, nfit):
     """``fitted_curvature`` that also returns the fitted outward unit normal.
 

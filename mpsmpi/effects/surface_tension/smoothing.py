@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...kernels.curvature_fit import spread_from_points, spread_weights, spread_with_weights
+from ...kernels.curvature_fit import (spread_from_points, spread_keeping, spread_weights, spread_with_weights,
+                                      weightless_rows)
 
 
 class FlaggedPoints:
@@ -41,8 +42,9 @@ class FlaggedPoints:
         weights = self._pair_weights(state, radius)
         for _ in range(passes):
             ks = np.zeros(n)
+            # 0 off the flags, as the pass leaves every row it does not average
             spread_with_weights(*weights, state.halo_values(kappa), self.surface, self.surface, ks)
-            kappa = np.where(self.surface[:n], ks, 0.0)
+            kappa = ks
         return kappa
 
     def _pair_weights(self, state, radius):
@@ -69,13 +71,13 @@ class WeightedPoints:
         n = state.n_own
         # the pairs and their weights once for the passes (the same bits as spread_from_points each pass)
         weights = spread_weights(state.pos, state.ptr, state.idx, self.surface, self.weight, radius)
-        near = np.zeros(n)
-        spread_with_weights(*weights, np.ones(len(state.pos)), self.surface, self.weight, near)
-        keep = self.surface[:n] & (near <= 0.0)
+        # the flagged rows with no weighted point near keep their value
+        keep = np.empty(n, np.bool_)
+        weightless_rows(weights[0], weights[2], self.surface, self.weight, keep)
         for _ in range(passes):
-            ks = np.zeros(n)
-            spread_with_weights(*weights, state.halo_values(kappa), self.surface, self.weight, ks)
-            kappa = np.where(keep, kappa, ks)
+            ks = np.empty(n)
+            spread_keeping(*weights, state.halo_values(kappa), self.surface, self.weight, keep, ks)
+            kappa = ks
         return kappa
 
     def finish(self, state, kappa, radius):
