@@ -89,18 +89,25 @@ def test_mask_points_and_unit_weights_give_the_same_fit_bit_for_bit():
 
 
 
-def test_passes_over_weights_taken_once_are_spread_from_points_bit_for_bit():
-    """The smoothing takes the pairs' weights once for its passes (``spread_weights``):
-    each pass then gives the bits of ``spread_from_points``, fade weights in (0, 1) included."""
-    p = disc()
+def _faded_disc(p, seed):
+    """(p, ptr, idx, surf, pts): the points ``p`` jittered by 0.05, their list within 4, the flags
+    and the fade weights (0.1) of their PND."""
     n = len(p)
-    p = p + np.random.default_rng(3).normal(0.0, 0.05, p.shape)
+    p = p + np.random.default_rng(seed).normal(0.0, 0.05, p.shape)
     ptr, idx = build_neighbour_list(p, np.arange(n), n, 4.0)
     pnd = np.zeros(n)
     number_density(p, np.zeros(n, np.int64), ptr, idx, 2.1, ALL, pnd)
     surf = pnd < BETA * N0
     pts = np.zeros(n)
     surface_fade_weight(pnd, N0, BETA, 0.1, surf, pts)
+    return p, ptr, idx, surf, pts
+
+
+def test_passes_over_weights_taken_once_are_spread_from_points_bit_for_bit():
+    """The smoothing takes the pairs' weights once for its passes (``spread_weights``):
+    each pass then gives the bits of ``spread_from_points``, fade weights in (0, 1) included."""
+    p, ptr, idx, surf, pts = _faded_disc(disc(), 3)
+    n = len(p)
     assert 0 < ((pts > 0) & (pts < 1)).sum() < surf.sum()
     weights = spread_weights(p, ptr, idx, surf, pts, 3.1)
     k = np.random.default_rng(4).normal(1.0, 0.1, n)
@@ -116,16 +123,9 @@ def test_one_call_passes_keep_the_bits_of_the_pass_and_its_where():
     """``WeightedPoints``' pass in one call (``spread_keeping``, its kept rows from
     ``weightless_rows``): the bits of the pass into zeros followed by np.where(keep, kappa, pass)
     with keep = the flagged rows whose mean of ones is <= 0, isolated flagged rows included."""
-    p = disc()
-    p = np.vstack([p, [[R + 6.0, 0.0]]])       # a flagged particle with no point within 3.1
+    # a flagged particle with no point within 3.1
+    p, ptr, idx, surf, pts = _faded_disc(np.vstack([disc(), [[R + 6.0, 0.0]]]), 5)
     n = len(p)
-    p = p + np.random.default_rng(5).normal(0.0, 0.05, p.shape)
-    ptr, idx = build_neighbour_list(p, np.arange(n), n, 4.0)
-    pnd = np.zeros(n)
-    number_density(p, np.zeros(n, np.int64), ptr, idx, 2.1, ALL, pnd)
-    surf = pnd < BETA * N0
-    pts = np.zeros(n)
-    surface_fade_weight(pnd, N0, BETA, 0.1, surf, pts)
     pts[-1] = 0.0                              # ... and carries no weight itself
     weights = spread_weights(p, ptr, idx, surf, pts, 3.1)
     near = np.zeros(n)

@@ -104,7 +104,7 @@ import numpy as np
 
 from mpsmpi import lattice_sums as ls
 from mpsmpi.kernels import MASK_FLUID
-from mpsmpi.kernels.curvature_fit import spread_from_points
+from mpsmpi.kernels.curvature_fit import colour_pair, outward_unit, spread_from_points
 from mpsmpi.kernels.operators import (coordinates, distance2, neighbour_count, offset_from, store_row,
                                       weight_cutoff2)
 
@@ -126,6 +126,28 @@ def step_number_density(pos, kind, ptr, idx, re_st, mask, out):
 
 
 @nb.njit(cache=True, inline="always")
+def _stencil_pair(dx, dy, dz, base, l0, r2max, c0, c1, c2, c3, c4, c5, d):
+    """The counts (c0 .. c5) at x_i -+ l0 e_a plus one neighbour at r_ij = (dx, dy, dz), |r_ij|^2 =
+    base (m^2): it counts at a point within re_st (``r2max`` = re_st^2),
+    |r_ij -+ l0 e_a|^2 = base -+ 2 l0 dx_a + l0^2."""
+    if base - 2.0 * l0 * dx + l0 * l0 < r2max:
+        c0 += 1.0
+    if base + 2.0 * l0 * dx + l0 * l0 < r2max:
+        c1 += 1.0
+    if d > 1:
+        if base - 2.0 * l0 * dy + l0 * l0 < r2max:
+            c2 += 1.0
+        if base + 2.0 * l0 * dy + l0 * l0 < r2max:
+            c3 += 1.0
+    if d > 2:
+        if base - 2.0 * l0 * dz + l0 * l0 < r2max:
+            c4 += 1.0
+        if base + 2.0 * l0 * dz + l0 * l0 < r2max:
+            c5 += 1.0
+    return c0, c1, c2, c3, c4, c5
+
+
+@nb.njit(cache=True, inline="always")
 def _stencil_counts(pos, kind, ptr, idx, re_st, l0, mask, sel, out, d):
     r2max = re_st * re_st
     own = l0 * l0 < r2max
@@ -142,21 +164,7 @@ def _stencil_counts(pos, kind, ptr, idx, re_st, l0, mask, sel, out, d):
                 if not mask[kind[j]]:
                     continue
                 dx, dy, dz, base = offset_from(pos, j, x, y, z, d)
-                # |r_ij -+ l0 e_a|^2 = base -+ 2 l0 dx + l0^2
-                if base - 2.0 * l0 * dx + l0 * l0 < r2max:
-                    c0 += 1.0
-                if base + 2.0 * l0 * dx + l0 * l0 < r2max:
-                    c1 += 1.0
-                if d > 1:
-                    if base - 2.0 * l0 * dy + l0 * l0 < r2max:
-                        c2 += 1.0
-                    if base + 2.0 * l0 * dy + l0 * l0 < r2max:
-                        c3 += 1.0
-                if d > 2:
-                    if base - 2.0 * l0 * dz + l0 * l0 < r2max:
-                        c4 += 1.0
-                    if base + 2.0 * l0 * dz + l0 * l0 < r2max:
-                        c5 += 1.0
+                c0, c1, c2, c3, c4, c5 = _stencil_pair(dx, dy, dz, base, l0, r2max, c0, c1, c2, c3, c4, c5, d)
         out[i, 0] = c0
         out[i, 1] = c1
         if d > 1:
@@ -668,31 +676,8 @@ def _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, nor
             if not mask[kind[j]]:
                 continue
             dx, dy, dz, base = offset_from(pos, j, x, y, z, d)
-            if base - 2.0 * l0 * dx + l0 * l0 < r2max:
-                c0 += 1.0
-            if base + 2.0 * l0 * dx + l0 * l0 < r2max:
-                c1 += 1.0
-            if d > 1:
-                if base - 2.0 * l0 * dy + l0 * l0 < r2max:
-                    c2_ += 1.0
-                if base + 2.0 * l0 * dy + l0 * l0 < r2max:
-                    c3 += 1.0
-            if d > 2:
-                if base - 2.0 * l0 * dz + l0 * l0 < r2max:
-                    c4 += 1.0
-                if base + 2.0 * l0 * dz + l0 * l0 < r2max:
-                    c5 += 1.0
-            if base >= cut2:
-                continue
-            r = math.sqrt(base)
-            if r >= re_st or r == 0.0:
-                continue
-            w = re_st / r - 1.0
-            g0 += w * dx / r
-            if d > 1:
-                g1 += w * dy / r
-            if d > 2:
-                g2 += w * dz / r
+            c0, c1, c2_, c3, c4, c5 = _stencil_pair(dx, dy, dz, base, l0, r2max, c0, c1, c2_, c3, c4, c5, d)
+            g0, g1, g2 = colour_pair(dx, dy, dz, base, re_st, cut2, g0, g1, g2, d)
         # the count normal n = -(N(x + l0 e_a) - N(x - l0 e_a))_a / |.| (``surface_normal``)
         n0 = -(c0 - c1)
         n1 = -(c2_ - c3) if d > 1 else 0.0
@@ -725,16 +710,7 @@ def _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, nor
             acc += math.exp(-t2 * inv2s2)
         delta[i] = 1.0 / (l0 * acc * norm)
         # the colour normal n = -g/|g| (``_colour_normal``)
-        q = g0 * g0
-        if d > 1:
-            q += g1 * g1
-        if d > 2:
-            q += g2 * g2
-        if q > 0.0:
-            q = -1.0 / math.sqrt(q)
-            g0 *= q
-            g1 *= q
-            g2 *= q
+        g0, g1, g2 = outward_unit(g0, g1, g2, d)
         store_row(colour, i, g0, g1, g2)
 
 

@@ -30,6 +30,41 @@ from .operators import coordinates, distance2, offset_from, store_row, weight_cu
 
 
 @nb.njit(cache=True, inline="always")
+def colour_pair(dx, dy, dz, r2, re, cut2, g0, g1, g2, d):
+    """(g0, g1, g2) + w(r) r_ij / r for one masked neighbour at r_ij = (dx, dy, dz), |r_ij|^2 = r2
+    (m), w = re/r - 1 within re (``cut2 = weight_cutoff2(re)``): the colour gradient's term, in the
+    order ``_colour_normal`` and ``csf.normals_and_delta`` both add it."""
+    if r2 >= cut2:
+        return g0, g1, g2     # r >= re for certain (the list reaches beyond re_st)
+    r = math.sqrt(r2)
+    if r >= re or r == 0.0:
+        return g0, g1, g2
+    w = re / r - 1.0
+    g0 += w * dx / r
+    if d > 1:
+        g1 += w * dy / r
+    if d > 2:
+        g2 += w * dz / r
+    return g0, g1, g2
+
+
+@nb.njit(cache=True, inline="always")
+def outward_unit(g0, g1, g2, d):
+    """-g/|g| (0 where g = 0): the colour normal from its gradient sum."""
+    s = g0 * g0
+    if d > 1:
+        s += g1 * g1
+    if d > 2:
+        s += g2 * g2
+    if s > 0.0:
+        s = -1.0 / math.sqrt(s)
+        g0 *= s
+        g1 *= s
+        g2 *= s
+    return g0, g1, g2
+
+
+@nb.njit(cache=True, inline="always")
 def _colour_normal(pos, kind, ptr, idx, re, mask, sel, out, d):
     cut2 = weight_cutoff2(re)
     for i in range(len(ptr) - 1):
@@ -43,27 +78,8 @@ def _colour_normal(pos, kind, ptr, idx, re, mask, sel, out, d):
                 if not mask[kind[j]]:
                     continue
                 dx, dy, dz, r2 = offset_from(pos, j, x, y, z, d)
-                if r2 >= cut2:
-                    continue     # r >= re for certain (the list reaches beyond re_st)
-                r = math.sqrt(r2)
-                if r >= re or r == 0.0:
-                    continue
-                w = re / r - 1.0
-                g0 += w * dx / r
-                if d > 1:
-                    g1 += w * dy / r
-                if d > 2:
-                    g2 += w * dz / r
-        s = g0 * g0
-        if d > 1:
-            s += g1 * g1
-        if d > 2:
-            s += g2 * g2
-        if s > 0.0:
-            s = -1.0 / math.sqrt(s)
-            g0 *= s
-            g1 *= s
-            g2 *= s
+                g0, g1, g2 = colour_pair(dx, dy, dz, r2, re, cut2, g0, g1, g2, d)
+        g0, g1, g2 = outward_unit(g0, g1, g2, d)
         store_row(out, i, g0, g1, g2)
 
 
@@ -336,25 +352,28 @@ def spread_weights(pos, ptr, idx, surf, pts, radius):
     return wptr, wj, ww
 
 
+@nb.njit(cache=True, inline="always")
+def _weighted_mean(wptr, wj, ww, field, pts, i):
+    """(p_i field_i + sum_q w_q field_j) / (p_i + sum_q w_q) over row i of ``spread_weights``
+    (p_i counted where > 0), 0 where the weights sum to no more than 0."""
+    s = 0.0
+    ws = 0.0
+    pi = pts[i] * 1.0
+    if pi > 0.0:
+        s = pi * field[i]
+        ws = pi
+    for q in range(wptr[i], wptr[i + 1]):
+        w = ww[q]
+        s += w * field[wj[q]]
+        ws += w
+    return s / ws if ws > 0.0 else 0.0
+
+
 @nb.njit(cache=True)
 def spread_with_weights(wptr, wj, ww, field, surf, pts, out):
     """``spread_from_points`` of ``field`` with the weights of ``spread_weights``."""
     for i in range(len(wptr) - 1):
-        out[i] = 0.0
-        if not surf[i]:
-            continue
-        s = 0.0
-        ws = 0.0
-        pi = pts[i] * 1.0
-        if pi > 0.0:
-            s = pi * field[i]
-            ws = pi
-        for q in range(wptr[i], wptr[i + 1]):
-            w = ww[q]
-            s += w * field[wj[q]]
-            ws += w
-        if ws > 0.0:
-            out[i] = s / ws
+        out[i] = _weighted_mean(wptr, wj, ww, field, pts, i) if surf[i] else 0.0
 
 
 @nb.njit(cache=True)
@@ -365,22 +384,8 @@ def spread_keeping(wptr, wj, ww, field, surf, pts, keep, out):
     for i in range(len(wptr) - 1):
         if keep[i]:
             out[i] = field[i]
-            continue
-        out[i] = 0.0
-        if not surf[i]:
-            continue
-        s = 0.0
-        ws = 0.0
-        pi = pts[i] * 1.0
-        if pi > 0.0:
-            s = pi * field[i]
-            ws = pi
-        for q in range(wptr[i], wptr[i + 1]):
-            w = ww[q]
-            s += w * field[wj[q]]
-            ws += w
-        if ws > 0.0:
-            out[i] = s / ws
+        else:
+            out[i] = _weighted_mean(wptr, wj, ww, field, pts, i) if surf[i] else 0.0
 
 
 @nb.njit(cache=True)
