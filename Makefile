@@ -62,10 +62,11 @@ stress: setup
 
 # A parameter study (jobs/studies/$(STUDY).toml): every point not done yet as its own mpirun job,
 # then the analysis (results/studies/$(STUDY)/report.md). Re-running skips complete points.
-# NP given on the command line overrides the study's np; QUICK=1 runs its [quick] variant.
-STUDY_FLAGS = $(if $(QUICK),--quick) $(if $(filter command line environment,$(origin NP)),--np $(NP))
+# NP given on the command line overrides the study's np; QUICK=1 runs its [quick] variant;
+# BATCH=N runs up to N points of one rank count in one job (the start-up paid once per job).
+STUDY_FLAGS = $(if $(QUICK),--quick) $(if $(filter command line environment,$(origin NP)),--np $(NP)) $(if $(BATCH),--batch $(BATCH))
 study: setup
-	@test -n "$(STUDY)" || { echo "usage: make study STUDY=<name> [NP=2] [QUICK=1]; studies:" \
+	@test -n "$(STUDY)" || { echo "usage: make study STUDY=<name> [NP=2] [QUICK=1] [BATCH=8]; studies:" \
 	  $(basename $(notdir $(wildcard jobs/studies/*.toml))); exit 2; }
 	$(PY) -m mpsmpi campaign jobs/studies/$(STUDY).toml $(STUDY_FLAGS); rc=$$?; \
 	  [ $$rc -eq 2 ] && exit 2; \

@@ -314,3 +314,86 @@ l0 = [0.0125]
     with h5py.File(out, "r") as f:
         assert f.attrs["status"] == "complete" and f.attrs["steps"] == 40
         assert list(f["observables/step"][:]) == list(range(1, 41)), "cut back to the checkpoint, then continued"
+
+
+# ----------------------------------------------------------------------------- several points in one job
+
+
+def _datasets(path):
+    """Every dataset of a run file but the timings (they differ from run to run)."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda n, o: out.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None)
+    return {k: v for k, v in out.items() if "/time_" not in k and not k.startswith("observables/wall_s")}
+
+
+def test_a_batch_job_runs_each_point_as_its_own_run(tmp_path):
+    camp = _write(tmp_path, TINY)
+    rc, log = _campaign(camp, "--out", tmp_path / "one")
+    rc_b, log_b = _campaign(camp, "--out", tmp_path / "batch", "--batch", "4")
+    print(log_b)
+    assert rc == rc_b == 1, "the impossible point fails in both"
+    assert "2 points in one job on 1 rank(s)" in log_b and "2 points in one job on 2 rank(s)" in log_b
+    assert "4/6 done, 2 failed" in log_b and "running on" not in log_b, "no point needed a job of its own"
+    one = json.loads((tmp_path / "one" / "status.json").read_text())["points"]
+    batch = json.loads((tmp_path / "batch" / "status.json").read_text())["points"]
+    assert [(p["id"], p["state"]) for p in one] == [(p["id"], p["state"]) for p in batch]
+    for p in batch:
+        if p["state"] != "done":
+            continue
+        a, b = _datasets(tmp_path / "one" / f"{p['id']}.h5"), _datasets(tmp_path / "batch" / f"{p['id']}.h5")
+        assert a.keys() == b.keys()
+        for k in a:
+            assert np.array_equal(a[k], b[k]), f"{p['id']}: {k} differs between its own job and a batch job"
+        with h5py.File(tmp_path / "batch" / f"{p['id']}.h5", "r") as f:
+            assert f.attrs["ranks"] == p["np"]
+        assert (tmp_path / "batch" / f"{p['id']}.log").read_text().count(" steps to t = ") == 1, "its own log"
+    rc, log = _campaign(camp, "--out", tmp_path / "batch", "--batch", "4")
+    assert log.count("done, skipped") == 4 and "points in one job" not in log
+
+
+def _fake_batch_job(tmp_path, monkeypatch, body):
+    """Replace the batch job by a script that writes the first point's start event, then runs ``body``."""
+    import mpsmpi.harness.campaign as campaign
+
+    script = tmp_path / "fake_job.py"
+    script.write_text(f"""import json, sys, time
+jobs = json.load(open(sys.argv[1]))
+with open(jobs["results"], "a") as f:
+    f.write(json.dumps({{"id": jobs["points"][0]["id"], "event": "start", "time": time.time()}}) + "\\n")
+{body}
+""")
+    monkeypatch.setattr(campaign, "batch_command", lambda jobs_file, np_: [sys.executable, str(script), str(jobs_file)])
+
+
+def test_a_point_its_batch_job_did_not_end_runs_as_its_own_job(tmp_path, monkeypatch):
+    import io
+
+    from mpsmpi.harness.campaign import run_campaign
+
+    _fake_batch_job(tmp_path, monkeypatch, "sys.exit(1)   # the job dies in its first point")
+    c = load_campaign(_write(tmp_path, TINY.replace("np = [1, 2]", "np = [1]")))
+    stream = io.StringIO()
+    rc = run_campaign(c, tmp_path / "out", 1, stream=stream, batch=4)
+    log = stream.getvalue()
+    assert rc == 1 and "2/3 done, 1 failed" in log
+    assert log.count("running on 1 rank(s)") == 2, "both points the dead job left ran as jobs of their own"
+
+
+def test_a_point_that_hangs_in_a_batch_job_times_out(tmp_path, monkeypatch):
+    import io
+    from dataclasses import replace
+
+    from mpsmpi.harness.campaign import run_campaign
+
+    _fake_batch_job(tmp_path, monkeypatch, "time.sleep(60)   # the first point hangs")
+    c = load_campaign(_write(tmp_path, TINY.replace("l0 = [0.0125, 0.01, -1.0]", "l0 = [0.0125, 0.01]")
+                             .replace("np = [1, 2]", "np = [1]")))
+    t0 = time.perf_counter()
+    stream = io.StringIO()
+    rc = run_campaign(replace(c, timeout=2.0), tmp_path / "out", 1, stream=stream, batch=4)
+    log = stream.getvalue()
+    assert rc == 1 and "2 points in one job" in log
+    assert "[1/2] l0=0.0125_np=1: FAILED in" in log and "timed out after 2 s (killed)" in log
+    assert log.count("running on 1 rank(s)") == 1, "the point after the hung one runs as its own job"
+    assert time.perf_counter() - t0 < 30, "the hung job was killed at the point's timeout"

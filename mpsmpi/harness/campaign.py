@@ -1,4 +1,5 @@
-"""Study campaigns: one base scene swept over parameters, one ``mpirun`` job per point.
+"""Study campaigns: one base scene swept over parameters, one ``mpirun`` job per point
+(or several points per job: ``--batch N``, :mod:`mpsmpi.harness.batch`).
 
 A campaign file ``jobs/studies/<name>.toml``::
 
@@ -68,7 +69,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .launch import MPI_ENV, run_command
+from .launch import MPI_ENV, batch_command, read_events, run_arguments, run_command
 from ..scene import SceneError, load_scene, read_toml
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -490,6 +491,34 @@ def _failure_reason(log_text: str, part: Path, rc) -> str:
     return _shorten(f"exit code {rc}: {tail}")
 
 
+def _run_extra(out: Path, resume: bool) -> list[str]:
+    """``--resume`` for a run that was interrupted and left a checkpoint, else ``--overwrite``."""
+    part = out.with_name(out.name + ".part")
+    st = file_status(part) if part.exists() else None
+    # A killed run (its .part still says "running") or one stopped by a full disk resumes from
+    # its checkpoint; a run that diverged or whose solver failed would fail again from there,
+    # so it starts afresh.
+    interrupted = st is not None and (st[0] == "running" or (st[0] == "failed" and st[1].startswith("OutputError")))
+    return ["--resume"] if resume and interrupted and checkpoint_file(out).exists() else ["--overwrite"]
+
+
+def _job_env() -> dict:
+    # a child mpirun must not believe it runs inside an MPI job this process inherited
+    # (e.g. from a test runner that initialised MPI): same rule as mpsmpi.harness.launch
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
+    env.update(MPI_ENV)
+    return env
+
+
+def _outcome(out_dir, point: Point, rc, log: Path) -> tuple[str, str]:
+    """(state, reason) of a point whose run returned ``rc``, its output in ``log``."""
+    state, _ = point_state(out_dir, point)
+    if rc == 0 and state == DONE:
+        return DONE, ""
+    out = run_file(out_dir, point)
+    return FAILED, _failure_reason(log.read_text(), out.with_name(out.name + ".part"), rc)
+
+
 def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool):
     """Run one point as its own job; returns (state, reason, job wall seconds).
 
@@ -497,24 +526,13 @@ def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool)
     timeout or Ctrl-C stops mpirun *and* its ranks.
     """
     out = run_file(out_dir, point)
-    part = out.with_name(out.name + ".part")
-    st = file_status(part) if part.exists() else None
-    # A killed run (its .part still says "running") or one stopped by a full disk resumes from
-    # its checkpoint; a run that diverged or whose solver failed would fail again from there,
-    # so it starts afresh.
-    interrupted = st is not None and (st[0] == "running" or (st[0] == "failed" and st[1].startswith("OutputError")))
-    extra = ["--resume"] if resume and interrupted and checkpoint_file(out).exists() else ["--overwrite"]
-    cmd = run_command(campaign.scene_of(point), out, np_, point.overrides, extra)
+    cmd = run_command(campaign.scene_of(point), out, np_, point.overrides, _run_extra(out, resume))
     log = out.with_suffix(".log")
-    # a child mpirun must not believe it runs inside an MPI job this process inherited
-    # (e.g. from a test runner that initialised MPI): same rule as mpsmpi.harness.launch
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
-    env.update(MPI_ENV)
     t0 = time.perf_counter()
     with open(log, "w") as lf:
         lf.write("$ " + " ".join(cmd) + "\n")
         lf.flush()
-        proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=_job_env(), start_new_session=True)
         try:
             rc = proc.wait(timeout=campaign.timeout)
         except subprocess.TimeoutExpired:
@@ -523,11 +541,68 @@ def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool)
         except BaseException:
             _kill_group(proc)
             raise
-    wall = time.perf_counter() - t0
-    state, reason = point_state(out_dir, point)
-    if rc == 0 and state == DONE:
-        return DONE, "", wall
-    return FAILED, _failure_reason(log.read_text(), part, rc), wall
+    return (*_outcome(out_dir, point, rc, log), time.perf_counter() - t0)
+
+
+BATCH_POLL_S = 0.5   # how often the driver reads a batch job's events
+
+
+def run_batch(campaign: Campaign, points, out_dir, np_: int, resume: bool, on_end=lambda point, result: None):
+    """Run ``points`` one after another in one job (:mod:`mpsmpi.harness.batch`): the start-up once.
+
+    Returns {point id: (state, reason, wall seconds)} for the points the job
+    ended (each point's wall is its own run's, inside the job) or timed out;
+    a point missing from it was not run to its end (the job died or was
+    killed while it ran or before) and is the caller's to run again.
+    ``on_end(point, result)`` is called as each point ends. A point that runs
+    longer than the campaign's timeout stops the job (killed); the points after
+    it are then not run here.
+    """
+    out_dir = Path(out_dir)
+    jobs_file, results = out_dir / "batch.json", out_dir / "batch.jsonl"
+    results.unlink(missing_ok=True)
+    by_id = {p.id: p for p in points}
+    jobs = []
+    for p in points:
+        out = run_file(out_dir, p)
+        args = run_arguments(campaign.scene_of(p), out, p.overrides, _run_extra(out, resume))
+        log = out.with_suffix(".log")
+        log.write_text(f"$ (one of {len(points)} points of a batch job) mpsmpi {' '.join(args)}\n")
+        jobs.append({"id": p.id, "args": args, "log": str(log)})
+    jobs_file.write_text(json.dumps({"results": str(results), "points": jobs}, indent=1))
+    cmd = batch_command(jobs_file, np_)
+    done: dict = {}
+    with open(out_dir / "batch.log", "a") as lf:   # the jobs' own output (each point's is in its log)
+        lf.write("$ " + " ".join(cmd) + "\n")
+        lf.flush()
+        proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=_job_env(), start_new_session=True)
+        try:
+            while True:
+                finished = proc.poll() is not None
+                running = None
+                for ev in read_events(results):
+                    p = by_id[ev["id"]]
+                    if ev["event"] == "start":
+                        running = (p, ev["time"])
+                    elif p.id not in done:
+                        done[p.id] = (*_outcome(out_dir, p, ev["rc"], run_file(out_dir, p).with_suffix(".log")),
+                                      ev["wall_s"])
+                        on_end(p, done[p.id])
+                if finished:
+                    break
+                if running and running[0].id not in done and time.time() - running[1] > campaign.timeout:
+                    _kill_group(proc)
+                    done[running[0].id] = (FAILED, f"timed out after {campaign.timeout:g} s (killed)",
+                                           time.time() - running[1])
+                    on_end(running[0], done[running[0].id])
+                    break
+                time.sleep(BATCH_POLL_S)
+        except BaseException:
+            _kill_group(proc)
+            raise
+    jobs_file.unlink(missing_ok=True)
+    results.unlink(missing_ok=True)
+    return done
 
 
 def _states(campaign, out_dir):
@@ -551,8 +626,24 @@ def list_points(campaign: Campaign, out_dir, np_: int, stream=sys.stdout) -> dic
     return counts
 
 
-def run_campaign(campaign: Campaign, out_dir, np_: int, stream=sys.stdout) -> int:
-    """Run every point that is not done; returns 0 if all are done, 1 if any failed."""
+def _batches(todo, size: int):
+    """``todo`` [(k, point, ranks)] as jobs of at most ``size`` points of one rank count, in the
+    order of each count's first point (the points of a count keep their order)."""
+    if size == 1:
+        return [[item] for item in todo]      # one job per point, in the study's order
+    by_ranks: dict = {}
+    for item in todo:
+        by_ranks.setdefault(item[2], []).append(item)
+    return [items[i:i + size] for items in by_ranks.values() for i in range(0, len(items), size)]
+
+
+def run_campaign(campaign: Campaign, out_dir, np_: int, stream=sys.stdout, batch: int = 1) -> int:
+    """Run every point that is not done; returns 0 if all are done, 1 if any failed.
+
+    ``batch`` > 1 runs up to that many pending points of one rank count in one
+    job (:func:`run_batch`), the rank counts one after another; a point such a
+    job did not end is run again as its own job.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = _states(campaign, out_dir)
@@ -567,26 +658,45 @@ def run_campaign(campaign: Campaign, out_dir, np_: int, stream=sys.stdout) -> in
     n = len(rows)
     print(f"study {campaign.name}{' (quick)' if campaign.quick else ''}: {n} points, "
           f"{sum(s == DONE for _, s, _, _ in rows)} done -> {out_dir}", file=stream, flush=True)
+    todo = []
     for k, (p, state, reason, _) in enumerate(rows):
         tag = f"[{k + 1}/{n}] {p.id}"
         if state == DONE:
             print(f"{tag}: done, skipped", file=stream, flush=True)
-            continue
-        if p.invalid:
+        elif p.invalid:
             print(f"{tag}: failed (invalid scene): {p.invalid}", file=stream, flush=True)
-            continue
-        ranks = p.np or np_
-        print(f"{tag}: running on {ranks} rank(s) ...", file=stream, flush=True)
-        try:
-            state, reason, wall = run_point(campaign, p, out_dir, ranks, resume)
-        except KeyboardInterrupt:
-            records[k].update(state=PENDING, reason="interrupted (Ctrl-C)")
-            write_status(out_dir, campaign, records)
-            raise
+        else:
+            todo.append((k, p, p.np or np_))
+    index = {p.id: k for k, p, _ in todo}
+
+    def finish(p, result):
+        k = index[p.id]
+        state, reason, wall = result
         records[k].update(state=state, reason=reason, wall_s=round(wall, 3))
         write_status(out_dir, campaign, records)
-        print(f"{tag}: {'ok' if state == DONE else 'FAILED'} in {wall:.1f} s"
+        print(f"[{k + 1}/{n}] {p.id}: {'ok' if state == DONE else 'FAILED'} in {wall:.1f} s"
               f"{': ' + reason if reason else ''}", file=stream, flush=True)
+
+    running = []
+    try:
+        for chunk in _batches(todo, max(1, batch)):
+            running[:] = [k for k, _, _ in chunk]
+            ended = {}
+            if len(chunk) > 1:
+                print(f"{len(chunk)} points in one job on {chunk[0][2]} rank(s): "
+                      f"{', '.join(p.id for _, p, _ in chunk)} ...", file=stream, flush=True)
+                ended = run_batch(campaign, [p for _, p, _ in chunk], out_dir, chunk[0][2], resume, finish)
+            for k, p, ranks in chunk:
+                if p.id in ended:
+                    continue
+                print(f"[{k + 1}/{n}] {p.id}: running on {ranks} rank(s) ...", file=stream, flush=True)
+                finish(p, run_point(campaign, p, out_dir, ranks, resume))
+    except KeyboardInterrupt:
+        for k in running:
+            if records[k]["state"] == PENDING:
+                records[k]["reason"] = "interrupted (Ctrl-C)"
+        write_status(out_dir, campaign, records)
+        raise
     failed = [r for r in records if r["state"] == FAILED]
     done = sum(r["state"] == DONE for r in records)
     print(f"study {campaign.name}: {done}/{n} done, {len(failed)} failed -> {out_dir / 'status.json'}",
@@ -606,6 +716,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="the file's [quick] variant (coarse, short)")
     p.add_argument("--out", default=None, help=f"output folder (default {RESULTS_DIR}/<name>[/quick])")
     p.add_argument("--timeout", type=float, default=None, help="seconds per run (default: the file's timeout)")
+    p.add_argument("--batch", type=int, default=1, metavar="N",
+                   help="run up to N points of one rank count in one job, paying the start-up "
+                        "once (default 1: one job per point)")
 
 
 def command(args) -> int:
@@ -618,6 +731,9 @@ def command(args) -> int:
     if args.np is not None and args.np < 1:
         print(f"error: --np must be >= 1, got {args.np}", file=sys.stderr)
         return 2
+    if args.batch < 1:
+        print(f"error: --batch must be >= 1, got {args.batch}", file=sys.stderr)
+        return 2
     if args.timeout is not None:
         from dataclasses import replace
 
@@ -627,7 +743,7 @@ def command(args) -> int:
     if args.list:
         list_points(c, out, np_)
         return 0
-    return run_campaign(c, out, np_)
+    return run_campaign(c, out, np_, batch=args.batch)
 
 
 def main(argv=None) -> int:

@@ -1,4 +1,5 @@
-"""Launch ``mpsmpi run`` as its own ``mpirun -n NP`` job (validation, benchmarks, studies)."""
+"""Launch ``mpsmpi run`` as its own ``mpirun -n NP`` job (validation, benchmarks, studies), or several
+runs as one batch job (``mpsmpi campaign --batch``)."""
 from __future__ import annotations
 
 import json
@@ -16,15 +17,44 @@ def _toml_value(v):
     return json.dumps(v) if not isinstance(v, bool) else ("true" if v else "false")
 
 
+def run_arguments(scene, out, overrides=None, extra=()):
+    """The arguments of ``mpsmpi run`` for one run; overrides map dotted keys to Python values."""
+    args = ["run", str(scene), "-o", str(out), "--quiet"]
+    for k, v in (overrides or {}).items():
+        args += ["--set", f"{k}={_toml_value(v)}"]
+    return args + list(extra)
+
+
+def python_command(python_args, np_=2):
+    """The argv of ``python python_args`` as a job of ``np_`` ranks (mpirun only above one)."""
+    cmd = [sys.executable, *python_args]
+    return ["mpirun", "-n", str(np_), "--oversubscribe"] + cmd if np_ > 1 else cmd
+
+
 def run_command(scene, out, np_=2, overrides=None, extra=()):
     """The argv of one run; overrides map dotted keys to Python values."""
-    cmd = [sys.executable, "-m", "mpi4py", "-m", "mpsmpi", "run", str(scene), "-o", str(out), "--quiet"]
-    for k, v in (overrides or {}).items():
-        cmd += ["--set", f"{k}={_toml_value(v)}"]
-    cmd += list(extra)
-    if np_ > 1:
-        cmd = ["mpirun", "-n", str(np_), "--oversubscribe"] + cmd
-    return cmd
+    return python_command(["-m", "mpi4py", "-m", "mpsmpi", *run_arguments(scene, out, overrides, extra)], np_)
+
+
+def batch_command(jobs_file, np_: int) -> list[str]:
+    """The argv of a batch job (:mod:`mpsmpi.harness.batch`) over ``jobs_file`` on ``np_`` ranks."""
+    return python_command(["-m", "mpi4py", "-m", "mpsmpi.harness.batch", str(jobs_file)], np_)
+
+
+def read_events(results) -> list[dict]:
+    """The events a batch job (:mod:`mpsmpi.harness.batch`) has written so far (a line still being
+    written is skipped)."""
+    try:
+        lines = Path(results).read_text().splitlines()
+    except FileNotFoundError:
+        return []
+    out = []
+    for ln in lines:
+        try:
+            out.append(json.loads(ln))
+        except json.JSONDecodeError:
+            continue
+    return out
 
 
 def run_scene(scene, out, np_=2, overrides=None, extra=(), timeout=None, log=None):
