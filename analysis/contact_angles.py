@@ -63,6 +63,10 @@ VARIABLES = {
                    "long_name": "angle of the Young-Laplace drop of the body's area through its apex (top + l0/2)"},
     "centroid_height_late_range": {"units": "m",
                                    "long_name": "range of the drop body's centroid height over the last fifth of the run"},
+    "wetted_length": {"units": "m", "long_name": "the drop body's first layer on the wall (centres within 1.5 l0 of "
+                                                 "it), end to end, plus l0 (each particle an l0 cell)"},
+    "wetted_length_cap": {"units": "m", "long_name": "wetted length of the equilibrium 2D Young-Laplace drop of the "
+                                                     "body's area at theta0 and the scene's Bond number"},
 }
 LATE_FRACTION = 0.2   # the frames with t >= (1 - LATE_FRACTION) t_last give the angle_late_* values
 
@@ -113,7 +117,7 @@ def measure_contact_angle(scene, path) -> dict:
     """Angle, theta0 and fit details of one 2D sessile-drop run (keys of VARIABLES)."""
     from mpsmpi.output import frame_times, open_frames
 
-    from .contact_angle import contact_angle, young_laplace_apex_angle_2d
+    from .contact_angle import contact_angle, young_laplace_apex_angle_2d, young_laplace_profile_2d
 
     if scene.dim != 2 or scene.wetting is None or not scene.walls:
         raise ValueError("needs a 2D scene with the wetting effect and a wall")
@@ -138,6 +142,9 @@ def measure_contact_angle(scene, path) -> dict:
     theta0 = scene.wetting.contact_angle
     apex = young_laplace_apex_angle_2d(len(pos) * l0 ** 2, float(pos[:, 1].max()) - wall_y + 0.5 * l0,
                                        scene.surface_tension.sigma, scene.material.density, g)
+    foot = pos[pos[:, 1] < wall_y + 1.5 * l0, 0]
+    cap_x, _ = young_laplace_profile_2d(theta0, len(pos) * l0 ** 2, scene.surface_tension.sigma,
+                                        scene.material.density, g)
     return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0, "angle_apex": apex,
             "angle_late_mean": float(np.mean(late_angles)), "angle_late_min": float(np.min(late_angles)),
             "angle_late_max": float(np.max(late_angles)),
@@ -145,7 +152,9 @@ def measure_contact_angle(scene, path) -> dict:
             "angle_circle_lower": res["angle_deg"], "angle_all_points": full["angle_deg"],
             "radius": res["radius"], "base_half_width": res["base_half_width"],
             "rms_residual": yl["rms_residual"], "n_surface": int(surf.sum()), "n_left_out": len(pos_all) - len(pos),
-            "t_frame": float(times[-1])}
+            "t_frame": float(times[-1]),
+            "wetted_length": float(np.ptp(foot)) + l0 if len(foot) else 0.0,
+            "wetted_length_cap": float(cap_x[-1] - cap_x[0])}
 
 
 def contact_angles(study, quick: bool = False, results=RESULTS_DIR):

@@ -104,14 +104,15 @@ def test_the_csf_wetting_cases_record_the_angle_change_at_half_the_step(monkeypa
     from mpsmpi.scene import load_scene
 
     csf = [c for c in validate.CASES["wetting_spread"] if "model=csf" in c.name]
-    assert len(csf) == 5 and all(isinstance(c.measure, validate.partial) for c in csf)
+    assert len(csf) == 7 and all(isinstance(c.measure, validate.partial) for c in csf)
     angles = {"a.h5": (61.0, 60.5), "a_dt2.h5": (61.8, 62.0)}       # last frame, late mean
 
     def measure(sc, path):
         last, late = angles[path.name]
         return {"angle": last, "angle_error": last - 60.0, "angle_apex": last, "angle_late_mean": late,
-                "angle_late_min": late, "angle_late_max": late, "angle_all_points": last,
-                "angle_circle_lower": last, "n_left_out": 0, "centroid_height_late_range": 0.0}
+                "angle_late_min": late - 1.0, "angle_late_max": late + 2.5, "angle_all_points": last,
+                "angle_circle_lower": last, "n_left_out": 0, "centroid_height_late_range": 0.0,
+                "wetted_length": 57.5 * 5e-5, "wetted_length_cap": 56.3 * 5e-5}
 
     runs = []
     monkeypatch.setattr(ca, "measure_contact_angle", measure)
@@ -126,3 +127,55 @@ def test_the_csf_wetting_cases_record_the_angle_change_at_half_the_step(monkeypa
     assert runs == [(tmp_path / "a_dt2.h5", 2, {**over, "time.dt_max": 0.5 * sc.time.t_end / 6000})]
     half = [r for r in recs if "dt/2" in r["quantity"]]
     assert [(r["error"], r["passed"]) for r in half] == [(pytest.approx(0.8), True), (pytest.approx(1.5), False)]
+    # issue 26's records of the first run: angles to 3 deg, the foot to 1 l0, the late swing to 3 deg
+    by_quantity = {r["quantity"]: r for r in recs}
+    angle = by_quantity["equilibrium contact angle (deg), Young-Laplace fit"]
+    assert angle["target"] == 3.0 and angle["passed"]
+    assert by_quantity["equilibrium contact angle (deg), Young-Laplace fit, late mean"]["passed"]
+    foot = by_quantity["wetted length (l0) vs the equilibrium Young-Laplace cap of the drop's area"]
+    assert foot["error"] == pytest.approx(1.2) and not foot["passed"]
+    swing = by_quantity["contact angle swing (deg) over the last fifth of the run, max - min"]
+    assert swing["measured"] == pytest.approx(3.5) and not swing["passed"]
+
+
+def test_every_csf_wetting_case_has_a_floor_longer_than_its_equilibrium_foot():
+    """The 10 deg drop's equilibrium foot (the Young-Laplace cap of its area at Bond 0.13) is 7.8 mm: its case
+    runs on a wider floor, the other angles on the scene's 5.6 mm."""
+    import math
+
+    from analysis.contact_angle import young_laplace_profile_2d
+    from mpsmpi.harness import validate
+    from mpsmpi.scene import load_scene
+
+    for c in validate.CASES["wetting_spread"]:
+        if "model=csf" not in c.name:
+            continue
+        sc = load_scene(c.scene, c.overrides)
+        area = 0.5 * math.pi * sc.fluids[0].semi_axes[0] ** 2     # the half disc on the floor
+        x, _ = young_laplace_profile_2d(sc.wetting.contact_angle, area, sc.surface_tension.sigma,
+                                        sc.material.density, -sc.gravity.g[-1])
+        floor = sc.walls[0].hi[0] - sc.walls[0].lo[0]
+        assert x[-1] - x[0] < floor - 10 * sc.l0, f"{c.name}: foot {x[-1] - x[0]:.4g} m on a {floor:.4g} m floor"
+        assert sc.domain_lo[0] < sc.walls[0].lo[0] and sc.walls[0].hi[0] < sc.domain_hi[0]
+
+
+def test_the_receding_drop_record_needs_its_angle_and_a_clean_wall(monkeypatch, tmp_path):
+    import analysis.contact_angles as ca
+
+    from mpsmpi.harness import validate
+    from mpsmpi.scene import load_scene
+
+    (case,) = validate.CASES["receding_drop"]
+    sc = load_scene(case.scene, case.overrides)
+    assert sc.wetting.contact_angle == 120.0
+    monkeypatch.setattr(validate, "run_info", lambda p: {"l0": 5e-5, "particles": 1, "ranks": 1, "steps": 1,
+                                                         "wall_s": 1.0})
+    for left, passed in ((0, True), (4, False)):
+        monkeypatch.setattr(ca, "measure_contact_angle", lambda sc, path: {
+            "angle": 121.0, "angle_error": 1.0, "angle_apex": 120.0, "angle_late_mean": 121.5, "angle_late_min": 121.0,
+            "angle_late_max": 122.0, "angle_all_points": 121.0, "angle_circle_lower": 121.0, "n_left_out": left,
+            "centroid_height_late_range": 0.0, "wetted_length": 28.0 * 5e-5, "wetted_length_cap": 28.3 * 5e-5})
+        recs = case.measure(case.name, sc, tmp_path / "r.h5")
+        left_rec = [r for r in recs if r["quantity"].startswith("particles left on the wall")]
+        assert left_rec[0]["measured"] == left and left_rec[0]["passed"] is passed
+        assert all(r["passed"] for r in recs if r["target"] is not None and r is not left_rec[0])

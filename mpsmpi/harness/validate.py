@@ -182,8 +182,15 @@ def _core_virial_pressure(x, inner, sc):
     return float(out[inner].mean())
 
 
-def _wetting_angle_records(case, sc, out):
-    """(records, measure) of one sessile-drop run: the Young-Laplace angle vs theta_0 (5 deg) and the apex angle."""
+ANGLE_TARGET = 5.0              # deg: the attraction's wetting records (issue 25)
+CSF_ANGLE_TARGET = 3.0          # deg: the CSF wetting records (issue 26), last frame and late mean
+WETTED_LENGTH_TARGET = 1.0      # l0: the foot against the equilibrium cap of the drop's area (issue 26)
+SWING_TARGET = 3.0              # deg: the angle's swing over the run's last fifth (issue 26)
+
+
+def _wetting_angle_records(case, sc, out, target=ANGLE_TARGET):
+    """(records, measure, the records' run info) of one sessile-drop run: the Young-Laplace angle vs theta_0
+    (``target`` deg) and the apex angle."""
     from analysis.contact_angles import measure_contact_angle
 
     # Young-Laplace fit; the circle fits kept (analysis/contact_angles.py)
@@ -196,14 +203,40 @@ def _wetting_angle_records(case, sc, out):
     # reported beside it: the whole drop's shape (the fit reads the cap above the line; docs/journal/3d.md,
     # "Sessile drops: the shape")
     return [record(case, "equilibrium contact angle (deg), Young-Laplace fit", sc.wetting.contact_angle,
-                   m["angle"], m["angle_error"], 5.0, info),
+                   m["angle"], m["angle_error"], target, info),
             record(case, "apex-height angle (deg), Young-Laplace drop", sc.wetting.contact_angle,
-                   m["angle_apex"], m["angle_apex"] - sc.wetting.contact_angle, None, info)], m
+                   m["angle_apex"], m["angle_apex"] - sc.wetting.contact_angle, None, info)], m, info
 
 
 def wetting_spread(case, sc, out):
     """Equilibrium contact angle of a sessile drop vs the prescribed theta_0 (5 deg)."""
     return _wetting_angle_records(case, sc, out)[0]
+
+
+def _wetting_shape_records(case, sc, m, info):
+    """Issue 26's records of a settled CSF drop beside its angle: the late mean's angle (3 deg), the wetted
+    length against the equilibrium cap of the drop's area (1 l0; ``analysis.contact_angles``: the first layer
+    end to end + l0, the 2D Young-Laplace drop at theta0 and the scene's Bond number) and the angle's swing
+    over the last fifth of the run (3 deg)."""
+    theta0, l0 = sc.wetting.contact_angle, sc.l0
+    return [record(case, "equilibrium contact angle (deg), Young-Laplace fit, late mean", theta0,
+                   m["angle_late_mean"], m["angle_late_mean"] - theta0, CSF_ANGLE_TARGET, info),
+            record(case, "wetted length (l0) vs the equilibrium Young-Laplace cap of the drop's area",
+                   m["wetted_length_cap"] / l0, m["wetted_length"] / l0,
+                   (m["wetted_length"] - m["wetted_length_cap"]) / l0, WETTED_LENGTH_TARGET, info),
+            record(case, "contact angle swing (deg) over the last fifth of the run, max - min", 0.0,
+                   m["angle_late_max"] - m["angle_late_min"], m["angle_late_max"] - m["angle_late_min"],
+                   SWING_TARGET, info)]
+
+
+def receding_drop(case, sc, out):
+    """Issue 26's receding line: a drop started at 60 deg on a 120 deg wall (``jobs/receding_drop.toml``): its
+    angle (3 deg, last frame and late mean), nothing left on the wall (particles off the drop's connected set,
+    target 0) and the shape records of :func:`_wetting_shape_records`."""
+    recs, m, info = _wetting_angle_records(case, sc, out, CSF_ANGLE_TARGET)
+    return recs + _wetting_shape_records(case, sc, m, info) + [
+        record(case, "particles left on the wall (off the drop's connected set)", 0.0, m["n_left_out"],
+               m["n_left_out"], 0, info)]
 
 
 DT_HALVED_TARGET = 1.0   # deg: halving dt_max moves no angle by more than this (issue 26)
@@ -219,7 +252,8 @@ def wetting_spread_dt_halved(case, sc, out, scene, overrides):
     from ..scene import load_scene
     from .records import failed_record
 
-    recs, m = _wetting_angle_records(case, sc, out)
+    recs, m, shape_info = _wetting_angle_records(case, sc, out, CSF_ANGLE_TARGET)
+    recs += _wetting_shape_records(case, sc, m, shape_info)
     info = run_info(out)
     dt = sc.time.t_end / info["steps"]
     over2 = {**overrides, "time.dt_max": 0.5 * dt}
@@ -243,9 +277,15 @@ def wetting_spread_dt_halved(case, sc, out, scene, overrides):
                m2["angle_late_mean"], m2["angle_late_mean"] - m["angle_late_mean"], DT_HALVED_TARGET, info2)]
 
 
+# the 10 deg drop's equilibrium foot (7.8 mm, the Young-Laplace cap of its area) is longer than the scene's
+# 5.6 mm floor: its case runs on a 9.6 mm floor in a 10 mm wide domain (the rest of the scene unchanged)
+WIDE_FLOOR = {"domain.lo": [-5.0e-3, -0.5e-3], "domain.hi": [5.0e-3, 2.5e-3],
+              "wall[0].lo": [-4.8e-3, 0.0], "wall[0].hi": [4.8e-3, 2.0e-3]}
+
+
 def _wetting_case(model, theta):
-    """A wetting_spread case; the CSF ones also carry the dt/2 records."""
-    over = {"surface_tension.model": model, "wetting.contact_angle": float(theta)}
+    """A wetting_spread case; the CSF ones also carry the dt/2 records and issue 26's shape records."""
+    over = {"surface_tension.model": model, "wetting.contact_angle": float(theta), **(WIDE_FLOOR if theta < 30 else {})}
     scene = "jobs/wetting_spread.toml"
     measure = (partial(wetting_spread_dt_halved, scene=scene, overrides=over) if model == "csf"
                else wetting_spread)
@@ -275,7 +315,12 @@ CASES_2D = {
     + drops.OSCILLATION_CASES,
     "square_droplet": [Case(f"square_droplet[model={label}]", "jobs/square_droplet.toml",
                             "Laplace pressure jump (Pa)", square_droplet, over) for label, over in SURFACE_MODELS],
-    "wetting_spread": [_wetting_case(model, theta) for model in ("csf", "potential") for theta in (30, 60, 90, 120, 150)],
+    # issue 26's seven CSF angles (10 and 170 deg too), the potential model's five
+    "wetting_spread": [_wetting_case("csf", theta) for theta in (10, 30, 60, 90, 120, 150, 170)]
+    + [_wetting_case("potential", theta) for theta in (30, 60, 90, 120, 150)],
+    # issue 26: the receding line (a 60 deg drop on a 120 deg wall)
+    "receding_drop": [Case("receding_drop[model=csf]", "jobs/receding_drop.toml", "contact angle (deg)",
+                           receding_drop)],
     # the tank as the experiment was made: the gate lifted at its measured median speed (docs/journal/dam_break.md
     # "Lobovsky's gate"); the instantaneous-release scenes jobs/dam_break_lobovsky.toml / _h300.toml stay for
     # comparison. At 600 mm the peaks are judged on the median of the nudged runs ("The ensemble peak record")
