@@ -327,6 +327,7 @@ def _datasets(path):
     return {k: v for k, v in out.items() if "/time_" not in k and not k.startswith("observables/wall_s")}
 
 
+@pytest.mark.slow
 def test_a_batch_job_runs_each_point_as_its_own_run(tmp_path):
     camp = _write(tmp_path, TINY)
     rc, log = _campaign(camp, "--out", tmp_path / "one")
@@ -366,6 +367,7 @@ with open(jobs["results"], "a") as f:
     monkeypatch.setattr(campaign, "batch_command", lambda jobs_file, np_: [sys.executable, str(script), str(jobs_file)])
 
 
+@pytest.mark.slow
 def test_a_point_its_batch_job_did_not_end_runs_as_its_own_job(tmp_path, monkeypatch):
     import io
 
@@ -380,6 +382,7 @@ def test_a_point_its_batch_job_did_not_end_runs_as_its_own_job(tmp_path, monkeyp
     assert log.count("running on 1 rank(s)") == 2, "both points the dead job left ran as jobs of their own"
 
 
+@pytest.mark.slow
 def test_a_point_that_hangs_in_a_batch_job_times_out(tmp_path, monkeypatch):
     import io
     from dataclasses import replace
