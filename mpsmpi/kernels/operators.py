@@ -234,6 +234,19 @@ def laplacian_vector(pos, kind, ptr, idx, field, re, coef, mask, out):
 
 
 @nb.njit(cache=True, inline="always")
+def _gradient_pair(pos, i, j, d, dphi, re, cut2, coef):
+    """The pair term coef dphi r_ij/|r_ij|^2 w_ij of the gradient (0 beyond the kernel's reach)."""
+    dx, dy, dz, r2 = pair_offset(pos, i, j, d)
+    if r2 >= cut2:
+        return 0.0, 0.0, 0.0
+    w = weight(np.sqrt(r2), re)
+    if w == 0.0:
+        return 0.0, 0.0, 0.0
+    f = coef * dphi * w / r2
+    return f * dx, f * dy, f * dz
+
+
+@nb.njit(cache=True, inline="always")
 def _gradient_row(pos, kind, ptr, idx, phi, re, coef, mask, use_min, i, out, d):
     """out_i of ``gradient_scalar`` for the one row ``i`` (the shared loop body)."""
     ref = phi[i]
@@ -250,16 +263,10 @@ def _gradient_row(pos, kind, ptr, idx, phi, re, coef, mask, use_min, i, out, d):
         j = idx[p]
         if not mask[kind[j]]:
             continue
-        dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-        if r2 >= cut2:
-            continue
-        w = weight(np.sqrt(r2), re)
-        if w == 0.0:
-            continue
-        f = coef * (phi[j] - ref) * w / r2
-        g0 += f * dx
-        g1 += f * dy
-        g2 += f * dz
+        a0, a1, a2 = _gradient_pair(pos, i, j, d, phi[j] - ref, re, cut2, coef)
+        g0 += a0
+        g1 += a1
+        g2 += a2
     store_row(out, i, g0, g1, g2)
 
 
@@ -304,18 +311,12 @@ def repulsive_wall_gradient_rows(rows, pos, kind, ptr, idx, phi, re, coef, out):
             dp = phi[j] - phi[i]
             if dp <= 0.0:
                 continue
-            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-            if r2 >= cut2:
-                continue
-            w = weight(np.sqrt(r2), re)
-            if w == 0.0:
-                continue
-            f = coef * dp * w / r2
-            out[i, 0] += f * dx
+            a0, a1, a2 = _gradient_pair(pos, i, j, d, dp, re, cut2, coef)
+            out[i, 0] += a0
             if d > 1:
-                out[i, 1] += f * dy
+                out[i, 1] += a1
             if d > 2:
-                out[i, 2] += f * dz
+                out[i, 2] += a2
 
 
 @nb.njit(cache=True)
