@@ -42,7 +42,7 @@ import numba as nb
 import numpy as np
 
 from . import FLUID
-from .operators import pair_offset
+from .operators import coordinates, offset_from, pair_offset, store_row
 
 
 @nb.njit(cache=True, inline="always")
@@ -53,37 +53,94 @@ def _weight(kind_i, kind_j, cross):
     return cross
 
 
-@nb.njit(cache=True)
-def attraction_fields(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out):
-    """One pass over the list: n_i = sum_j c_ij f_a(r_ij/h) / norm_a (dimensionless) and
-    g_i = sum_j c_ij x_ij f_g(r_ij/h) / norm_g (dimensionless; norm_g in m) for the owned
-    particles with ``sel`` (0 for the others); f_a(s) = s^2 (1 - s)^4, f_g(s) = (1 - s)^4."""
-    d = pos.shape[1]
+@nb.njit(cache=True, inline="always")
+def _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, d):
+    h2 = h * h
     for i in range(len(ptr) - 1):
-        n_out[i] = 0.0
-        for a in range(d):
-            g_out[i, a] = 0.0
         if not sel[i]:
+            n_out[i] = 0.0
+            store_row(g_out, i, 0.0, 0.0, 0.0)
             continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
         sn = gx = gy = gz = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h:
+            dx, dy, dz, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2:
                 continue
             s = math.sqrt(r2) / h
             t2 = (1.0 - s) * (1.0 - s)
-            c = _weight(kind[i], kind[j], cross) * t2 * t2
+            c = (1.0 if fi == (kind[j] == FLUID) else cross) * t2 * t2
             sn += c * s * s
             gx += c * dx
             gy += c * dy
             gz += c * dz
         n_out[i] = sn / norm_a
-        g_out[i, 0] = gx / norm_g
-        if d > 1:
-            g_out[i, 1] = gy / norm_g
-        if d > 2:
-            g_out[i, 2] = gz / norm_g
+        store_row(g_out, i, gx / norm_g, gy / norm_g, gz / norm_g)
+
+
+@nb.njit(cache=True)
+def attraction_fields(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out):
+    """One pass over the list: n_i = sum_j c_ij f_a(r_ij/h) / norm_a (dimensionless) and
+    g_i = sum_j c_ij x_ij f_g(r_ij/h) / norm_g (dimensionless; norm_g in m) for the owned
+    particles with ``sel`` (0 for the others); f_a(s) = s^2 (1 - s)^4, f_g(s) = (1 - s)^4.
+    (The body ``_fields_d`` takes the dimension as a literal, its sums in local scalars:
+    ``operators.pair_offset`` says why.)"""
+    d = pos.shape[1]
+    if d == 2:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 2)
+    elif d == 3:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 3)
+    else:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, d)
+
+
+@nb.njit(cache=True, inline="always")
+def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, d):
+    h2 = h * h
+    for i in range(len(ptr) - 1):
+        if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
+            continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
+        gxi = grad[i, 0]
+        gyi = grad[i, 1] if d > 1 else 0.0
+        gzi = grad[i, 2] if d > 2 else 0.0
+        fx = fy = fz = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            ex, ey, ez, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2 or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            s = r / h
+            c = 1.0 if fi == (kind[j] == FLUID) else cross
+            ex /= r
+            ey /= r
+            ez /= r
+            t = 1.0 - s
+            # the deficit term: -w_a' (D_i + D_j) e_ij
+            fa = -c * 2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (di + deficit[j])
+            # the square-gradient term: -K^2 J (g_j - g_i)
+            wg = t * t * t * t / norm_g
+            wgr = -4.0 * s * t * t * t / norm_g
+            dgx = grad[j, 0] - gxi
+            edg = ex * dgx
+            dgy = dgz = 0.0
+            if d > 1:
+                dgy = grad[j, 1] - gyi
+                edg += ey * dgy
+            if d > 2:
+                dgz = grad[j, 2] - gzi
+                edg += ez * dgz
+            ck = c * k2
+            fx += fa * ex - ck * (wg * dgx + wgr * ex * edg)
+            fy += fa * ey - ck * (wg * dgy + wgr * ey * edg)
+            fz += fa * ez - ck * (wg * dgz + wgr * ez * edg)
+        store_row(out, i, fx, fy, fz)
 
 
 @nb.njit(cache=True)
@@ -93,37 +150,15 @@ def attraction_force(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit,
 
     w_a'(r) = f_a'(s) / (h norm_a), f_a'(s) = 2 s (1 - s)^3 (1 - 3 s);
     J = w_g I + w_g'(r) r e e^T, w_g = (1 - s)^4 / norm_g, w_g' r = -4 s (1 - s)^3 / norm_g.
+    (The body ``_force_d`` as ``_fields_d``.)
     """
     d = pos.shape[1]
-    e = np.zeros(3)
-    dg = np.zeros(3)
-    for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
-        if not sel[i]:
-            continue
-        for q in range(ptr[i], ptr[i + 1]):
-            j = idx[q]
-            e[0], e[1], e[2], r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            s = r / h
-            c = _weight(kind[i], kind[j], cross)
-            for a in range(d):
-                e[a] /= r
-            t = 1.0 - s
-            # the deficit term: -w_a' (D_i + D_j) e_ij
-            fa = -c * 2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (deficit[i] + deficit[j])
-            # the square-gradient term: -K^2 J (g_j - g_i)
-            wg = t * t * t * t / norm_g
-            wgr = -4.0 * s * t * t * t / norm_g
-            edg = 0.0
-            for a in range(d):
-                dg[a] = grad[j, a] - grad[i, a]
-                edg += e[a] * dg[a]
-            for a in range(d):
-                out[i, a] += fa * e[a] - c * k2 * (wg * dg[a] + wgr * e[a] * edg)
+    if d == 2:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, 2)
+    elif d == 3:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, 3)
+    else:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, d)
 
 
 def deficit_of(n):
