@@ -74,7 +74,7 @@ import numpy as np
 
 from .effects import Effect
 from .kernels import WALL
-from .kernels.mph import pressure_density, rate_rows
+from .kernels.mph import density_rows, rate_rows
 from .lattice_sums import lattice_offsets
 
 RADIUS = 1.75        # h_p / l0: the MPH pressure kernel's radius (the authors' samples use 1.75)
@@ -104,6 +104,11 @@ class MphPressure:
         self.lam = sc.pressure.bulk_viscosity
         self.h = RADIUS * sc.l0
         self.n0, self.norm = pressure_norms(sc.dim)
+        # the system is formed at r* from the lists at r^n: the short list (within re_pnd + skin at r^n)
+        # holds every pair that comes within h_p during the step when h_p <= re_pnd (as the collision's),
+        # in the same order as the list; the list itself reaches the longest effect's radius + skin
+        # (the attraction's 3.5 l0: (4.1 / 2.7)^2 = 2.4x the short list's entries in 2D)
+        self.short_list = self.h <= sim.ctx.re_pnd
         self._C = None           # this step's C (PETSc), kept for the correction
         self._fluid_rows = None  # local indices of the owned fluid particles (C's velocity columns, in order)
         self._rows = None        # local indices of the owned pressure particles (C's rows, in order)
@@ -134,14 +139,14 @@ class MphPressure:
             col_base = np.ascontiguousarray(st.halo_values(base).astype(np.int64))
             extra_col = start + d * len(fluid) + np.arange(len(rows), dtype=np.int64)
 
-            dens = np.zeros(n)
-            pressure_density(st.pos, st.ptr, st.idx, self.h, dens)
-            psi = (dens[rows] - self.n0) / self.norm
+            ptr, idx = (st.ptr_pnd, st.idx_pnd) if self.short_list else (st.ptr, st.idx)
+            dens, counts, _ = density_rows(st.pos, ptr, idx, self.h, rows, col_base, extra_col)
+            psi = (dens - self.n0) / self.norm
             compressed = self.elastic(psi)
             big_lambda = self.lam + self.kappa * dt * compressed
             scale = math.sqrt(dt / rho)
-            indptr, cols, vals, rate = rate_rows(st.pos, st.vel, st.ptr, st.idx, self.h, self.norm, scale, rows,
-                                                 col_base, extra_col, 1.0 / np.sqrt(big_lambda), PETSc.IntType)
+            indptr, cols, vals, rate = rate_rows(st.pos, st.vel, ptr, idx, self.h, self.norm, scale, rows, col_base,
+                                                 extra_col, 1.0 / np.sqrt(big_lambda), counts, PETSc.IntType)
             rhs = (self.kappa * np.where(compressed, psi, 0.0) + self.lam * rate) / big_lambda
             self._drop()
             C = PETSc.Mat().createAIJ(size=((len(rows), None), (n_cols, None)), csr=(indptr, cols, vals),
