@@ -121,6 +121,12 @@ class Attraction(Effect):
         self.norm_g = gradient_norm(ctx.dim, RADIUS) * scene.l0   # m
         self.cross = wetting_weight(scene.wetting.contact_angle) if scene.wetting is not None else 0.0
         self.rc = CORE_RADIUS * scene.l0
+        # the forces are taken at r^n, on the lists of r^n: every pair within h is in the Laplacian's
+        # sub-list (within re_lap + skin, in the list's order) when h <= re_lap + skin, and every pair
+        # within r_c in the short list (re_pnd + skin): the same sums on fewer entries (the list itself
+        # reaches h + skin)
+        self.lap_list = self.h <= ctx.re_lap + ctx.skin
+        self.short_list = self.rc <= ctx.re_pnd + ctx.skin
         stiffness = CORE_STIFFNESS_MPH if scene.pressure.model == "mph" else CORE_STIFFNESS
         self.Ac = stiffness * self.A
         m = ctx.rho * scene.l0 ** ctx.dim
@@ -156,13 +162,17 @@ class Attraction(Effect):
     def dt_limit(self, state):
         return self._dt
 
+    def lists(self, state):
+        """(ptr, idx) of a list at r^n that holds every pair within h (the shortest the stepper made)."""
+        return state.laplacian_list() if self.lap_list else (state.ptr, state.idx)
+
     def fields(self, state):
         """(D, g) of the owned particles (all kinds: the solid's energy acts on the liquid)."""
         n = state.n_own
         every = np.ones(n, np.bool_)
         na = np.zeros(n)
         g = np.zeros((n, self.d))
-        KA.attraction_fields(state.pos, state.kind, state.ptr, state.idx, self.h, self.norm_a, self.norm_g,
+        KA.attraction_fields(state.pos, state.kind, *self.lists(state), self.h, self.norm_a, self.norm_g,
                              self.cross, every, na, g)
         return KA.deficit_of(na), g
 
@@ -172,7 +182,7 @@ class Attraction(Effect):
         # D and g of the halo in one message: the force of i reads them for every j within h
         both = state.halo_values(np.column_stack([D, g]))
         F = np.zeros((n, self.d))
-        KA.attraction_force(state.pos, state.kind, state.ptr, state.idx, self.h, self.norm_a, self.norm_g,
+        KA.attraction_force(state.pos, state.kind, *self.lists(state), self.h, self.norm_a, self.norm_g,
                             self.cross, self.k2, np.ascontiguousarray(both[:, 0]),
                             np.ascontiguousarray(both[:, 1:]), state.fluid_owned, F)
         self._apply(state, acc, F, KA.energy_terms(D, g, self.k2).sum())
@@ -183,7 +193,8 @@ class Attraction(Effect):
         Fc = np.zeros((n, self.d))
         ec = np.zeros(n)
         if self.Ac > 0:
-            KA.core_force(state.pos, state.ptr, state.idx, self.rc, state.fluid_owned, Fc, ec)
+            ptr, idx = (state.ptr_pnd, state.idx_pnd) if self.short_list else (state.ptr, state.idx)
+            KA.core_force(state.pos, ptr, idx, self.rc, state.fluid_owned, Fc, ec)
         # forces -> acceleration over the particle mass rho l0^d (per unit depth in 2D)
         m = self.rho * self.l0 ** self.d
         fl = state.fluid_owned
@@ -231,11 +242,11 @@ class DifferenceAttraction(Attraction):
         D_local = np.ascontiguousarray(state.halo_values(D))
         G = np.zeros(n)
         L = np.zeros(n)
-        KA.difference_fields(state.pos, state.kind, state.ptr, state.idx, self.h, self.norm_g / self.l0,
+        KA.difference_fields(state.pos, state.kind, *self.lists(state), self.h, self.norm_g / self.l0,
                              self.cross, D_local, every, G, L)
         phi = np.ascontiguousarray(state.halo_values(KA.difference_potential(D, L, self.k2)))
         F = np.zeros((n, self.d))
-        KA.difference_force(state.pos, state.kind, state.ptr, state.idx, self.h, self.norm_a, self.norm_g / self.l0,
+        KA.difference_force(state.pos, state.kind, *self.lists(state), self.h, self.norm_a, self.norm_g / self.l0,
                             self.cross, self.k2, D_local, phi, state.fluid_owned, F)
         self._apply(state, acc, F, 0.5 * (D * D + self.k2 * G).sum())
 
