@@ -56,6 +56,7 @@ def _weight(kind_i, kind_j, cross):
 @nb.njit(cache=True, inline="always")
 def _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, d):
     h2 = h * h
+    inv_h = 1.0 / h          # products, not quotients, in the pair loop (a division costs ~5 products)
     for i in range(len(ptr) - 1):
         if not sel[i]:
             n_out[i] = 0.0
@@ -69,7 +70,7 @@ def _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 
             dx, dy, dz, r2 = offset_from(pos, j, xi, yi, zi, d)
             if r2 >= h2:
                 continue
-            s = math.sqrt(r2) / h
+            s = math.sqrt(r2) * inv_h
             t2 = (1.0 - s) * (1.0 - s)
             c = (1.0 if fi == (kind[j] == FLUID) else cross) * t2 * t2
             sn += c * s * s
@@ -99,6 +100,11 @@ def attraction_fields(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out,
 @nb.njit(cache=True, inline="always")
 def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, d):
     h2 = h * h
+    # the constants of eq. (2) as factors (products, not quotients, in the pair loop):
+    # -w_a' = ca s t^3 (1 - 3 s), ca = -2 / (h norm_a); w_g = t^4 / norm_g; w_g' r = -4 s t^3 / norm_g
+    inv_h = 1.0 / h
+    ca = -2.0 / (h * norm_a)
+    kg = k2 / norm_g
     for i in range(len(ptr) - 1):
         if not sel[i]:
             store_row(out, i, 0.0, 0.0, 0.0)
@@ -116,17 +122,20 @@ def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, s
             if r2 >= h2 or r2 == 0.0:
                 continue
             r = math.sqrt(r2)
-            s = r / h
+            inv_r = 1.0 / r
+            s = r * inv_h
             c = 1.0 if fi == (kind[j] == FLUID) else cross
-            ex /= r
-            ey /= r
-            ez /= r
+            ex *= inv_r
+            ey *= inv_r
+            ez *= inv_r
             t = 1.0 - s
+            t3 = t * t * t
             # the deficit term: -w_a' (D_i + D_j) e_ij
-            fa = -c * 2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (di + deficit[j])
-            # the square-gradient term: -K^2 J (g_j - g_i)
-            wg = t * t * t * t / norm_g
-            wgr = -4.0 * s * t * t * t / norm_g
+            fa = c * ca * s * t3 * (1.0 - 3.0 * s) * (di + deficit[j])
+            # the square-gradient term: -K^2 J (g_j - g_i) = -K^2 [w_g dg + (w_g' r) e (e . dg)]
+            ck = c * kg
+            wg = ck * t3 * t
+            wgr = -4.0 * ck * s * t3
             dgx = grad[j, 0] - gxi
             edg = ex * dgx
             dgy = dgz = 0.0
@@ -136,10 +145,10 @@ def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, s
             if d > 2:
                 dgz = grad[j, 2] - gzi
                 edg += ez * dgz
-            ck = c * k2
-            fx += fa * ex - ck * (wg * dgx + wgr * ex * edg)
-            fy += fa * ey - ck * (wg * dgy + wgr * ey * edg)
-            fz += fa * ez - ck * (wg * dgz + wgr * ez * edg)
+            b = fa - wgr * edg
+            fx += b * ex - wg * dgx
+            fy += b * ey - wg * dgy
+            fz += b * ez - wg * dgz
         store_row(out, i, fx, fy, fz)
 
 
