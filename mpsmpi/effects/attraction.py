@@ -189,19 +189,24 @@ class Attraction(Effect):
 
     def _apply(self, state, acc, F, energy):
         """acc += (A F + soft core) / m on the owned fluid; the energy diagnostic (energy per A)."""
-        n = state.n_own
-        Fc = np.zeros((n, self.d))
-        ec = np.zeros(n)
+        # forces -> acceleration over the particle mass rho l0^d (per unit depth in 2D); the kernels
+        # write 0 on the rows they do not compute (all but the owned fluid), so the sums are added
+        # whole, in place (the masked gathers and scatters of the fluid rows took 10 ms a step at 1e5)
+        m = self.rho * self.l0 ** self.d
+        core = 0.0
+        F *= self.A / m
         if self.Ac > 0:
+            Fc = np.zeros((state.n_own, self.d))
+            ec = np.zeros(state.n_own)
             ptr, idx = (state.ptr_pnd, state.idx_pnd) if self.short_list else (state.ptr, state.idx)
             KA.core_force(state.pos, ptr, idx, self.rc, state.fluid_owned, Fc, ec)
-        # forces -> acceleration over the particle mass rho l0^d (per unit depth in 2D)
-        m = self.rho * self.l0 ** self.d
-        fl = state.fluid_owned
-        acc[fl] += (self.A / m) * F[fl] + (self.Ac / m) * Fc[fl]
+            Fc *= self.Ac / m
+            F += Fc
+            core = self.Ac * ec.sum()
+        acc += F
         # owned particles' share of the effect's potential energy (attraction + soft core);
         # the stepper sums diag_sum over ranks
-        state.diag_sum["surface_energy"] = float(self.A * energy + self.Ac * ec.sum())
+        state.diag_sum["surface_energy"] = float(self.A * energy + core)
 
 
 # K^2 of the difference form by dimension (docs/journal/attraction.md section 8.3). Not the static optimum:
