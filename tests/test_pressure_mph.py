@@ -157,3 +157,36 @@ def test_difference_attraction_agrees_between_1_and_2_ranks():
         "fluid": [{"shape": "rectangle", "lo": [-4.0e-4, -4.0e-4], "hi": [4.0e-4, 4.0e-4]}],
     })
     compare_rank_counts(sc, 8)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_the_rows_on_the_short_list_are_those_on_the_long_list(d):
+    """The assembly walks the short list (re_pnd + skin at r^n) instead of one reaching an effect's
+    radius + skin: at r* (each particle moved by < skin/2) its densities, rows and rates are the
+    same bits, since every pair within h_p at r* lies within re_pnd + skin at r^n (h_p <= re_pnd)
+    and the sub-list keeps the list's order."""
+    from mpsmpi.kernels.mph import density_rows, rate_rows
+    from mpsmpi.kernels.neighbours import build_neighbour_list
+
+    rng = np.random.default_rng(3)
+    l0, re_pnd, skin = 1.0, 2.1, 0.6
+    lat = np.stack(np.meshgrid(*[np.arange(9.0)] * d, indexing="ij"), -1).reshape(-1, d)
+    pos_n = lat + 0.1 * rng.standard_normal(lat.shape)
+    n = len(pos_n)
+    ptr, idx, ptr_s, idx_s = build_neighbour_list(pos_n, np.arange(n), n, (3.5 + skin) * l0, (re_pnd + skin) * l0)
+    assert len(idx_s) < 0.6 * len(idx)
+    step = rng.standard_normal(pos_n.shape)
+    pos = pos_n + 0.49 * skin * step / np.linalg.norm(step, axis=1, keepdims=True)
+    vel = rng.standard_normal(pos.shape)
+    rows = np.arange(0, n, 2)
+    col_base = np.where(np.arange(n) % 3 == 0, -1, d * np.arange(n))   # a third of them not unknowns
+    extra = d * n + np.arange(len(rows))
+    h = RADIUS * l0
+    assert h <= re_pnd
+    out = []
+    for p, i in ((ptr, idx), (ptr_s, idx_s)):
+        dens, counts, _ = density_rows(pos, p, i, h, rows, col_base, extra)
+        out.append((dens, counts) + rate_rows(pos, vel, p, i, h, 1.3, 0.5, rows, col_base, extra,
+                                              np.ones(len(rows)), counts))
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)
