@@ -42,13 +42,13 @@ import numba as nb
 import numpy as np
 
 from . import FLUID
-from .operators import coordinates, offset_from, pair_offset, store_row
+from .operators import coordinates, offset_from, store_row
 
 
 @nb.njit(cache=True, inline="always")
-def _weight(kind_i, kind_j, cross):
-    """c_ij: 1 within a class (liquid-liquid, solid-solid), ``cross`` across it."""
-    if (kind_i == FLUID) == (kind_j == FLUID):
+def _weight(fluid_i, kind_j, cross):
+    """c_ij: 1 within a class (liquid-liquid, solid-solid), ``cross`` across it (``fluid_i``: i is liquid)."""
+    if fluid_i == (kind_j == FLUID):
         return 1.0
     return cross
 
@@ -72,7 +72,7 @@ def _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 
                 continue
             s = math.sqrt(r2) * inv_h
             t2 = (1.0 - s) * (1.0 - s)
-            c = (1.0 if fi == (kind[j] == FLUID) else cross) * t2 * t2
+            c = _weight(fi, kind[j], cross) * t2 * t2
             sn += c * s * s
             gx += c * dx
             gy += c * dy
@@ -124,7 +124,7 @@ def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, s
             r = math.sqrt(r2)
             inv_r = 1.0 / r
             s = r * inv_h
-            c = 1.0 if fi == (kind[j] == FLUID) else cross
+            c = _weight(fi, kind[j], cross)
             ex *= inv_r
             ey *= inv_r
             ez *= inv_r
@@ -180,6 +180,32 @@ def energy_terms(deficit, grad, k2):
     return 0.5 * (deficit * deficit + k2 * (grad * grad).sum(axis=1))
 
 
+@nb.njit(cache=True, inline="always")
+def _core_d(pos, ptr, idx, rc, sel, out, energy, d):
+    rc2 = rc * rc
+    for i in range(len(ptr) - 1):
+        energy[i] = 0.0
+        if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
+            continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fx = fy = fz = e = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            dx, dy, dz, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= rc2 or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            t = 1.0 - r / rc
+            e += 0.25 * t * t
+            c = t / (rc * r)
+            fx -= c * dx
+            fy -= c * dy
+            fz -= c * dz
+        energy[i] = e
+        store_row(out, i, fx, fy, fz)
+
+
 @nb.njit(cache=True)
 def core_force(pos, ptr, idx, rc, sel, out, energy):
     """Soft core, per unit of its coefficient A_c: the pair energy (A_c/2)(1 - r/rc)^2 for
@@ -187,28 +213,15 @@ def core_force(pos, ptr, idx, rc, sel, out, energy):
 
     out_i = -dE/dx_i = sum_j (1 - r_ij/rc)/rc (-e_ij) (1/m): repulsive, antisymmetric pair
     by pair; energy_i = sum_j (1 - r_ij/rc)^2 / 4 (half of each pair). Owned rows with ``sel``.
+    (The body ``_core_d`` as ``_fields_d``.)
     """
     d = pos.shape[1]
-    for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
-        energy[i] = 0.0
-        if not sel[i]:
-            continue
-        for q in range(ptr[i], ptr[i + 1]):
-            j = idx[q]
-            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-            if r2 >= rc * rc or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            t = 1.0 - r / rc
-            energy[i] += 0.25 * t * t
-            c = t / (rc * r)
-            out[i, 0] -= c * dx
-            if d > 1:
-                out[i, 1] -= c * dy
-            if d > 2:
-                out[i, 2] -= c * dz
+    if d == 2:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, 2)
+    elif d == 3:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, 3)
+    else:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, d)
 
 
 # ---------------------------------------------------------------------------- the difference form of the gradient
@@ -229,25 +242,26 @@ def core_force(pos, ptr, idx, rc, sel, out, energy):
 # parts are odd under i <-> j: momentum is conserved pair by pair.
 
 
-@nb.njit(cache=True)
-def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out):
-    """G_i and L_i of eq. (3) (dimensionless) for the owned particles with ``sel``; ``deficit`` local
-    (owned + halo), ``norm_m`` = M_g (dimensionless)."""
-    d = pos.shape[1]
+@nb.njit(cache=True, inline="always")
+def _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, d):
+    h2 = h * h
     for i in range(len(ptr) - 1):
         G_out[i] = 0.0
         L_out[i] = 0.0
         if not sel[i]:
             continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
         sg = sl = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            r2 = pair_offset(pos, i, j, d)[3]
-            if r2 >= h * h or r2 == 0.0:
+            r2 = offset_from(pos, j, xi, yi, zi, d)[3]
+            if r2 >= h2 or r2 == 0.0:
                 continue
             t = 1.0 - math.sqrt(r2) / h
-            c = _weight(kind[i], kind[j], cross) * t * t * t * t
-            dd = deficit[i] - deficit[j]
+            c = _weight(fi, kind[j], cross) * t * t * t * t
+            dd = di - deficit[j]
             sg += c * dd * dd
             sl += c * dd
         G_out[i] = sg / norm_m
@@ -255,30 +269,59 @@ def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out
 
 
 @nb.njit(cache=True)
-def difference_force(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out):
-    """Eq. (4) per unit A (1/m) for the owned particles with ``sel``; ``deficit`` (D) and ``phi``
-    (Phi^+) local (owned + halo)."""
+def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out):
+    """G_i and L_i of eq. (3) (dimensionless) for the owned particles with ``sel``; ``deficit`` local
+    (owned + halo), ``norm_m`` = M_g (dimensionless). (The body as ``_fields_d``.)"""
     d = pos.shape[1]
-    e = np.zeros(3)
+    if d == 2:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, 2)
+    elif d == 3:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, 3)
+    else:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, d)
+
+
+@nb.njit(cache=True, inline="always")
+def _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, d):
+    h2 = h * h
     for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
         if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
             continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
+        pi = phi[i]
+        fx = fy = fz = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            e[0], e[1], e[2], r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h or r2 == 0.0:
+            ex, ey, ez, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2 or r2 == 0.0:
                 continue
             r = math.sqrt(r2)
             s = r / h
-            c = _weight(kind[i], kind[j], cross)
+            c = _weight(fi, kind[j], cross)
             t = 1.0 - s
-            dd = deficit[j] - deficit[i]
-            f = (-2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (phi[i] + phi[j])
+            dd = deficit[j] - di
+            f = (-2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (pi + phi[j])
                  - k2 / norm_m * 4.0 * t * t * t / h * dd * dd)
-            for a in range(d):
-                out[i, a] += c * f * e[a] / r
+            fx += c * f * ex / r
+            fy += c * f * ey / r
+            fz += c * f * ez / r
+        store_row(out, i, fx, fy, fz)
+
+
+@nb.njit(cache=True)
+def difference_force(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out):
+    """Eq. (4) per unit A (1/m) for the owned particles with ``sel``; ``deficit`` (D) and ``phi``
+    (Phi^+) local (owned + halo). (The body as ``_fields_d``.)"""
+    d = pos.shape[1]
+    if d == 2:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, 2)
+    elif d == 3:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, 3)
+    else:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, d)
 
 
 def difference_potential(deficit, L, k2):
