@@ -42,48 +42,114 @@ import numba as nb
 import numpy as np
 
 from . import FLUID
-from .operators import pair_offset
+from .operators import coordinates, offset_from, store_row
 
 
 @nb.njit(cache=True, inline="always")
-def _weight(kind_i, kind_j, cross):
-    """c_ij: 1 within a class (liquid-liquid, solid-solid), ``cross`` across it."""
-    if (kind_i == FLUID) == (kind_j == FLUID):
+def _weight(fluid_i, kind_j, cross):
+    """c_ij: 1 within a class (liquid-liquid, solid-solid), ``cross`` across it (``fluid_i``: i is liquid)."""
+    if fluid_i == (kind_j == FLUID):
         return 1.0
     return cross
+
+
+@nb.njit(cache=True, inline="always")
+def _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, d):
+    h2 = h * h
+    inv_h = 1.0 / h          # products, not quotients, in the pair loop (a division costs ~5 products)
+    for i in range(len(ptr) - 1):
+        if not sel[i]:
+            n_out[i] = 0.0
+            store_row(g_out, i, 0.0, 0.0, 0.0)
+            continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        sn = gx = gy = gz = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            dx, dy, dz, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2:
+                continue
+            s = math.sqrt(r2) * inv_h
+            t2 = (1.0 - s) * (1.0 - s)
+            c = _weight(fi, kind[j], cross) * t2 * t2
+            sn += c * s * s
+            gx += c * dx
+            gy += c * dy
+            gz += c * dz
+        n_out[i] = sn / norm_a
+        store_row(g_out, i, gx / norm_g, gy / norm_g, gz / norm_g)
 
 
 @nb.njit(cache=True)
 def attraction_fields(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out):
     """One pass over the list: n_i = sum_j c_ij f_a(r_ij/h) / norm_a (dimensionless) and
     g_i = sum_j c_ij x_ij f_g(r_ij/h) / norm_g (dimensionless; norm_g in m) for the owned
-    particles with ``sel`` (0 for the others); f_a(s) = s^2 (1 - s)^4, f_g(s) = (1 - s)^4."""
+    particles with ``sel`` (0 for the others); f_a(s) = s^2 (1 - s)^4, f_g(s) = (1 - s)^4.
+    (The body ``_fields_d`` takes the dimension as a literal, its sums in local scalars:
+    ``operators.pair_offset`` says why.)"""
     d = pos.shape[1]
+    if d == 2:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 2)
+    elif d == 3:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, 3)
+    else:
+        _fields_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, sel, n_out, g_out, d)
+
+
+@nb.njit(cache=True, inline="always")
+def _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, d):
+    h2 = h * h
+    # the constants of eq. (2) as factors (products, not quotients, in the pair loop):
+    # -w_a' = ca s t^3 (1 - 3 s), ca = -2 / (h norm_a); w_g = t^4 / norm_g; w_g' r = -4 s t^3 / norm_g
+    inv_h = 1.0 / h
+    ca = -2.0 / (h * norm_a)
+    kg = k2 / norm_g
     for i in range(len(ptr) - 1):
-        n_out[i] = 0.0
-        for a in range(d):
-            g_out[i, a] = 0.0
         if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
             continue
-        sn = gx = gy = gz = 0.0
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
+        gxi = grad[i, 0]
+        gyi = grad[i, 1] if d > 1 else 0.0
+        gzi = grad[i, 2] if d > 2 else 0.0
+        fx = fy = fz = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h:
+            ex, ey, ez, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2 or r2 == 0.0:
                 continue
-            s = math.sqrt(r2) / h
-            t2 = (1.0 - s) * (1.0 - s)
-            c = _weight(kind[i], kind[j], cross) * t2 * t2
-            sn += c * s * s
-            gx += c * dx
-            gy += c * dy
-            gz += c * dz
-        n_out[i] = sn / norm_a
-        g_out[i, 0] = gx / norm_g
-        if d > 1:
-            g_out[i, 1] = gy / norm_g
-        if d > 2:
-            g_out[i, 2] = gz / norm_g
+            r = math.sqrt(r2)
+            inv_r = 1.0 / r
+            s = r * inv_h
+            c = _weight(fi, kind[j], cross)
+            ex *= inv_r
+            ey *= inv_r
+            ez *= inv_r
+            t = 1.0 - s
+            t3 = t * t * t
+            # the deficit term: -w_a' (D_i + D_j) e_ij
+            fa = c * ca * s * t3 * (1.0 - 3.0 * s) * (di + deficit[j])
+            # the square-gradient term: -K^2 J (g_j - g_i) = -K^2 [w_g dg + (w_g' r) e (e . dg)]
+            ck = c * kg
+            wg = ck * t3 * t
+            wgr = -4.0 * ck * s * t3
+            dgx = grad[j, 0] - gxi
+            edg = ex * dgx
+            dgy = dgz = 0.0
+            if d > 1:
+                dgy = grad[j, 1] - gyi
+                edg += ey * dgy
+            if d > 2:
+                dgz = grad[j, 2] - gzi
+                edg += ez * dgz
+            b = fa - wgr * edg
+            fx += b * ex - wg * dgx
+            fy += b * ey - wg * dgy
+            fz += b * ez - wg * dgz
+        store_row(out, i, fx, fy, fz)
 
 
 @nb.njit(cache=True)
@@ -93,37 +159,15 @@ def attraction_force(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit,
 
     w_a'(r) = f_a'(s) / (h norm_a), f_a'(s) = 2 s (1 - s)^3 (1 - 3 s);
     J = w_g I + w_g'(r) r e e^T, w_g = (1 - s)^4 / norm_g, w_g' r = -4 s (1 - s)^3 / norm_g.
+    (The body ``_force_d`` as ``_fields_d``.)
     """
     d = pos.shape[1]
-    e = np.zeros(3)
-    dg = np.zeros(3)
-    for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
-        if not sel[i]:
-            continue
-        for q in range(ptr[i], ptr[i + 1]):
-            j = idx[q]
-            e[0], e[1], e[2], r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            s = r / h
-            c = _weight(kind[i], kind[j], cross)
-            for a in range(d):
-                e[a] /= r
-            t = 1.0 - s
-            # the deficit term: -w_a' (D_i + D_j) e_ij
-            fa = -c * 2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (deficit[i] + deficit[j])
-            # the square-gradient term: -K^2 J (g_j - g_i)
-            wg = t * t * t * t / norm_g
-            wgr = -4.0 * s * t * t * t / norm_g
-            edg = 0.0
-            for a in range(d):
-                dg[a] = grad[j, a] - grad[i, a]
-                edg += e[a] * dg[a]
-            for a in range(d):
-                out[i, a] += fa * e[a] - c * k2 * (wg * dg[a] + wgr * e[a] * edg)
+    if d == 2:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, 2)
+    elif d == 3:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, 3)
+    else:
+        _force_d(pos, kind, ptr, idx, h, norm_a, norm_g, cross, k2, deficit, grad, sel, out, d)
 
 
 def deficit_of(n):
@@ -136,6 +180,32 @@ def energy_terms(deficit, grad, k2):
     return 0.5 * (deficit * deficit + k2 * (grad * grad).sum(axis=1))
 
 
+@nb.njit(cache=True, inline="always")
+def _core_d(pos, ptr, idx, rc, sel, out, energy, d):
+    rc2 = rc * rc
+    for i in range(len(ptr) - 1):
+        energy[i] = 0.0
+        if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
+            continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fx = fy = fz = e = 0.0
+        for q in range(ptr[i], ptr[i + 1]):
+            j = idx[q]
+            dx, dy, dz, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= rc2 or r2 == 0.0:
+                continue
+            r = math.sqrt(r2)
+            t = 1.0 - r / rc
+            e += 0.25 * t * t
+            c = t / (rc * r)
+            fx -= c * dx
+            fy -= c * dy
+            fz -= c * dz
+        energy[i] = e
+        store_row(out, i, fx, fy, fz)
+
+
 @nb.njit(cache=True)
 def core_force(pos, ptr, idx, rc, sel, out, energy):
     """Soft core, per unit of its coefficient A_c: the pair energy (A_c/2)(1 - r/rc)^2 for
@@ -143,28 +213,15 @@ def core_force(pos, ptr, idx, rc, sel, out, energy):
 
     out_i = -dE/dx_i = sum_j (1 - r_ij/rc)/rc (-e_ij) (1/m): repulsive, antisymmetric pair
     by pair; energy_i = sum_j (1 - r_ij/rc)^2 / 4 (half of each pair). Owned rows with ``sel``.
+    (The body ``_core_d`` as ``_fields_d``.)
     """
     d = pos.shape[1]
-    for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
-        energy[i] = 0.0
-        if not sel[i]:
-            continue
-        for q in range(ptr[i], ptr[i + 1]):
-            j = idx[q]
-            dx, dy, dz, r2 = pair_offset(pos, i, j, d)
-            if r2 >= rc * rc or r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
-            t = 1.0 - r / rc
-            energy[i] += 0.25 * t * t
-            c = t / (rc * r)
-            out[i, 0] -= c * dx
-            if d > 1:
-                out[i, 1] -= c * dy
-            if d > 2:
-                out[i, 2] -= c * dz
+    if d == 2:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, 2)
+    elif d == 3:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, 3)
+    else:
+        _core_d(pos, ptr, idx, rc, sel, out, energy, d)
 
 
 # ---------------------------------------------------------------------------- the difference form of the gradient
@@ -185,25 +242,26 @@ def core_force(pos, ptr, idx, rc, sel, out, energy):
 # parts are odd under i <-> j: momentum is conserved pair by pair.
 
 
-@nb.njit(cache=True)
-def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out):
-    """G_i and L_i of eq. (3) (dimensionless) for the owned particles with ``sel``; ``deficit`` local
-    (owned + halo), ``norm_m`` = M_g (dimensionless)."""
-    d = pos.shape[1]
+@nb.njit(cache=True, inline="always")
+def _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, d):
+    h2 = h * h
     for i in range(len(ptr) - 1):
         G_out[i] = 0.0
         L_out[i] = 0.0
         if not sel[i]:
             continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
         sg = sl = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            r2 = pair_offset(pos, i, j, d)[3]
-            if r2 >= h * h or r2 == 0.0:
+            r2 = offset_from(pos, j, xi, yi, zi, d)[3]
+            if r2 >= h2 or r2 == 0.0:
                 continue
             t = 1.0 - math.sqrt(r2) / h
-            c = _weight(kind[i], kind[j], cross) * t * t * t * t
-            dd = deficit[i] - deficit[j]
+            c = _weight(fi, kind[j], cross) * t * t * t * t
+            dd = di - deficit[j]
             sg += c * dd * dd
             sl += c * dd
         G_out[i] = sg / norm_m
@@ -211,30 +269,59 @@ def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out
 
 
 @nb.njit(cache=True)
-def difference_force(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out):
-    """Eq. (4) per unit A (1/m) for the owned particles with ``sel``; ``deficit`` (D) and ``phi``
-    (Phi^+) local (owned + halo)."""
+def difference_fields(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out):
+    """G_i and L_i of eq. (3) (dimensionless) for the owned particles with ``sel``; ``deficit`` local
+    (owned + halo), ``norm_m`` = M_g (dimensionless). (The body as ``_fields_d``.)"""
     d = pos.shape[1]
-    e = np.zeros(3)
+    if d == 2:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, 2)
+    elif d == 3:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, 3)
+    else:
+        _difference_fields_d(pos, kind, ptr, idx, h, norm_m, cross, deficit, sel, G_out, L_out, d)
+
+
+@nb.njit(cache=True, inline="always")
+def _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, d):
+    h2 = h * h
     for i in range(len(ptr) - 1):
-        for a in range(d):
-            out[i, a] = 0.0
         if not sel[i]:
+            store_row(out, i, 0.0, 0.0, 0.0)
             continue
+        xi, yi, zi = coordinates(pos, i, d)
+        fi = kind[i] == FLUID
+        di = deficit[i]
+        pi = phi[i]
+        fx = fy = fz = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
-            e[0], e[1], e[2], r2 = pair_offset(pos, i, j, d)
-            if r2 >= h * h or r2 == 0.0:
+            ex, ey, ez, r2 = offset_from(pos, j, xi, yi, zi, d)
+            if r2 >= h2 or r2 == 0.0:
                 continue
             r = math.sqrt(r2)
             s = r / h
-            c = _weight(kind[i], kind[j], cross)
+            c = _weight(fi, kind[j], cross)
             t = 1.0 - s
-            dd = deficit[j] - deficit[i]
-            f = (-2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (phi[i] + phi[j])
+            dd = deficit[j] - di
+            f = (-2.0 * s * t * t * t * (1.0 - 3.0 * s) / (h * norm_a) * (pi + phi[j])
                  - k2 / norm_m * 4.0 * t * t * t / h * dd * dd)
-            for a in range(d):
-                out[i, a] += c * f * e[a] / r
+            fx += c * f * ex / r
+            fy += c * f * ey / r
+            fz += c * f * ez / r
+        store_row(out, i, fx, fy, fz)
+
+
+@nb.njit(cache=True)
+def difference_force(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out):
+    """Eq. (4) per unit A (1/m) for the owned particles with ``sel``; ``deficit`` (D) and ``phi``
+    (Phi^+) local (owned + halo). (The body as ``_fields_d``.)"""
+    d = pos.shape[1]
+    if d == 2:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, 2)
+    elif d == 3:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, 3)
+    else:
+        _difference_force_d(pos, kind, ptr, idx, h, norm_a, norm_m, cross, k2, deficit, phi, sel, out, d)
 
 
 def difference_potential(deficit, L, k2):
