@@ -23,7 +23,8 @@ span its values are NaN. The grid is for plotting and comparing; measurements
 Per run (over the axes, not time): ``run_wall_s`` (s, the solver's step-loop
 wall time), ``run_job_wall_s`` (s, the whole ``mpirun`` job as timed by the
 campaign, including start-up and JIT loading; for a point of a ``--batch``
-job its own run inside the job, without the shared start-up), ``run_steps``,
+job its own run inside the job, without the shared imports: a job's first
+point also loads the numba kernels, ~0.5 s), ``run_steps``,
 ``run_n_particles`` (fluid + wall + dummy), ``run_particle_steps``
 (``n_particles * steps``), ``run_ranks``, ``point_id`` and ``state``
 (done / failed / pending). Fixed ``[set]`` overrides are scalar coordinates

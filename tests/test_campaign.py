@@ -379,7 +379,10 @@ def test_a_point_its_batch_job_did_not_end_runs_as_its_own_job(tmp_path, monkeyp
     rc = run_campaign(c, tmp_path / "out", 1, stream=stream, batch=4)
     log = stream.getvalue()
     assert rc == 1 and "2/3 done, 1 failed" in log
+    assert "the batch job ended (exit 1) before 2 of its points ended" in log
     assert log.count("running on 1 rank(s)") == 2, "both points the dead job left ran as jobs of their own"
+    first = (tmp_path / "out" / "l0=0.0125_np=1.log").read_text()
+    assert "of a batch job" in first.splitlines()[0] and " steps to t = " in first, "the batch attempt kept, then the run"
 
 
 @pytest.mark.slow
@@ -400,3 +403,23 @@ def test_a_point_that_hangs_in_a_batch_job_times_out(tmp_path, monkeypatch):
     assert "[1/2] l0=0.0125_np=1: FAILED in" in log and "timed out after 2 s (killed)" in log
     assert log.count("running on 1 rank(s)") == 1, "the point after the hung one runs as its own job"
     assert time.perf_counter() - t0 < 30, "the hung job was killed at the point's timeout"
+
+
+@pytest.mark.slow
+def test_a_batch_job_hung_before_its_first_point_is_killed(tmp_path, monkeypatch):
+    import io
+    from dataclasses import replace
+
+    import mpsmpi.harness.campaign as campaign
+
+    script = tmp_path / "hung_job.py"
+    script.write_text("import time\ntime.sleep(60)   # hung in its start-up: no event\n")
+    monkeypatch.setattr(campaign, "batch_command", lambda jobs_file, np_: [sys.executable, str(script)])
+    c = load_campaign(_write(tmp_path, TINY.replace("np = [1, 2]", "np = [1]")))
+    stream = io.StringIO()
+    t0 = time.perf_counter()
+    campaign.run_campaign(replace(c, timeout=2.0), tmp_path / "out", 1, stream=stream, batch=4)
+    log = stream.getvalue()
+    assert "the batch job ended (exit killed) before 2 of its points ended" in log
+    assert time.perf_counter() - t0 < 40, "killed at the timeout, not after the job's 60 s"
+    assert not list((tmp_path / "out").glob("batch-*.json*")), "the job's files are removed"

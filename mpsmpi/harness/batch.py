@@ -12,7 +12,7 @@ in the same processes, exactly as ``mpsmpi run`` would (the same entry point,
 The job reads a JSON file ``{"results": path, "points": [{"id", "args", "log"},
 ...]}`` (``args`` is the argv of ``mpsmpi run``) and appends one JSON line per
 event to ``results`` (rank 0): ``{"id", "event": "start", "time"}`` before a
-point and ``{"id", "event": "end", "rc", "wall_s"}`` after it. The driver
+point and ``{"id", "event": "end", "rc", "wall_s", "time"}`` after it. The driver
 (:mod:`mpsmpi.harness.campaign`, through :func:`mpsmpi.harness.launch.read_events`;
 the job's argv is :func:`mpsmpi.harness.launch.batch_command`) reads the lines
 while the job runs, to time a point out and to report it as soon as it ends; a point the job never ended
@@ -58,6 +58,13 @@ def run_points(jobs_file) -> int:
 
     from ..cli import main as cli_main
 
+    # what ``mpsmpi run`` imports lazily, before the first point's clock starts: its wall is then its run's,
+    # as every later point's (the numba kernels still load at their first call, ~0.5 s in the first point)
+    import petsc4py
+
+    petsc4py.init([sys.argv[0]])      # as ``mpsmpi run`` without --petsc (a campaign passes none)
+    from .. import pressure_poisson, runner, stepper  # noqa: F401
+
     jobs = json.loads(Path(jobs_file).read_text())
     rank = MPI.COMM_WORLD.Get_rank()
 
@@ -77,7 +84,7 @@ def run_points(jobs_file) -> int:
                 traceback.print_exc()
                 print(f"error: {traceback.format_exc().strip().splitlines()[-1]}", file=sys.stderr)
                 rc = 1
-        event(id=job["id"], event="end", rc=rc, wall_s=time.perf_counter() - t0)
+        event(id=job["id"], event="end", rc=rc, wall_s=time.perf_counter() - t0, time=time.time())
         worst = max(worst, 1 if rc else 0)
     return worst
 

@@ -519,17 +519,18 @@ def _outcome(out_dir, point: Point, rc, log: Path) -> tuple[str, str]:
     return FAILED, _failure_reason(log.read_text(), out.with_name(out.name + ".part"), rc)
 
 
-def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool):
+def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool, append_log: bool = False):
     """Run one point as its own job; returns (state, reason, job wall seconds).
 
-    Output goes to ``<id>.log``. The job runs in its own process group so a
-    timeout or Ctrl-C stops mpirun *and* its ranks.
+    Output goes to ``<id>.log`` (after what is there with ``append_log``: a
+    batch job's attempt). The job runs in its own process group so a timeout
+    or Ctrl-C stops mpirun *and* its ranks.
     """
     out = run_file(out_dir, point)
     cmd = run_command(campaign.scene_of(point), out, np_, point.overrides, _run_extra(out, resume))
     log = out.with_suffix(".log")
     t0 = time.perf_counter()
-    with open(log, "w") as lf:
+    with open(log, "a" if append_log else "w") as lf:
         lf.write("$ " + " ".join(cmd) + "\n")
         lf.flush()
         proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=_job_env(), start_new_session=True)
@@ -547,20 +548,23 @@ def run_point(campaign: Campaign, point: Point, out_dir, np_: int, resume: bool)
 BATCH_POLL_S = 0.5   # how often the driver reads a batch job's events
 
 
-def run_batch(campaign: Campaign, points, out_dir, np_: int, resume: bool, on_end=lambda point, result: None):
+def run_batch(campaign: Campaign, points, out_dir, np_: int, resume: bool, on_end=lambda point, result: None,
+              stream=sys.stdout):
     """Run ``points`` one after another in one job (:mod:`mpsmpi.harness.batch`): the start-up once.
 
     Returns {point id: (state, reason, wall seconds)} for the points the job
     ended (each point's wall is its own run's, inside the job) or timed out;
     a point missing from it was not run to its end (the job died or was
     killed while it ran or before) and is the caller's to run again.
-    ``on_end(point, result)`` is called as each point ends. A point that runs
-    longer than the campaign's timeout stops the job (killed); the points after
-    it are then not run here.
+    ``on_end(point, result)`` is called as each point ends. The job is killed
+    when a point runs longer than the campaign's timeout (that point is
+    reported timed out) or when it writes no event for that long before its
+    first point or after one ends (a job hung in its start-up or its exit).
     """
     out_dir = Path(out_dir)
-    jobs_file, results = out_dir / "batch.json", out_dir / "batch.jsonl"
-    results.unlink(missing_ok=True)
+    # one events file per job: an earlier driver's job that is still running cannot write into this one's
+    stem = f"batch-{os.getpid()}-{time.time_ns()}"
+    jobs_file, results = out_dir / f"{stem}.json", out_dir / f"{stem}.jsonl"
     by_id = {p.id: p for p in points}
     jobs = []
     for p in points:
@@ -572,36 +576,51 @@ def run_batch(campaign: Campaign, points, out_dir, np_: int, resume: bool, on_en
     jobs_file.write_text(json.dumps({"results": str(results), "points": jobs}, indent=1))
     cmd = batch_command(jobs_file, np_)
     done: dict = {}
-    with open(out_dir / "batch.log", "a") as lf:   # the jobs' own output (each point's is in its log)
-        lf.write("$ " + " ".join(cmd) + "\n")
-        lf.flush()
-        proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=_job_env(), start_new_session=True)
-        try:
-            while True:
-                finished = proc.poll() is not None
-                running = None
-                for ev in read_events(results):
-                    p = by_id[ev["id"]]
-                    if ev["event"] == "start":
-                        running = (p, ev["time"])
-                    elif p.id not in done:
-                        done[p.id] = (*_outcome(out_dir, p, ev["rc"], run_file(out_dir, p).with_suffix(".log")),
-                                      ev["wall_s"])
-                        on_end(p, done[p.id])
-                if finished:
-                    break
-                if running and running[0].id not in done and time.time() - running[1] > campaign.timeout:
-                    _kill_group(proc)
-                    done[running[0].id] = (FAILED, f"timed out after {campaign.timeout:g} s (killed)",
-                                           time.time() - running[1])
-                    on_end(running[0], done[running[0].id])
-                    break
-                time.sleep(BATCH_POLL_S)
-        except BaseException:
-            _kill_group(proc)
-            raise
-    jobs_file.unlink(missing_ok=True)
-    results.unlink(missing_ok=True)
+    try:
+        with open(out_dir / "batch.log", "a") as lf:   # the jobs' own output (each point's is in its log)
+            lf.write("$ " + " ".join(cmd) + "\n")
+            lf.flush()
+            proc = subprocess.Popen(cmd, stdout=lf, stderr=subprocess.STDOUT, env=_job_env(), start_new_session=True)
+            try:
+                t_job = time.time()
+                while True:
+                    finished = proc.poll() is not None
+                    running, last = None, t_job
+                    for ev in read_events(results):
+                        p = by_id.get(ev.get("id"))
+                        if p is None:
+                            continue
+                        last = max(last, ev.get("time", last))
+                        if ev["event"] == "start":
+                            running = (p, ev["time"])
+                        elif p.id not in done:
+                            done[p.id] = (*_outcome(out_dir, p, ev["rc"], run_file(out_dir, p).with_suffix(".log")),
+                                          ev["wall_s"])
+                            on_end(p, done[p.id])
+                    if finished:
+                        rc = proc.returncode
+                        break
+                    if running and running[0].id in done:
+                        running = None
+                    if time.time() - (running[1] if running else last) > campaign.timeout:
+                        _kill_group(proc)
+                        rc = "killed"
+                        if running:
+                            done[running[0].id] = (FAILED, f"timed out after {campaign.timeout:g} s (killed)",
+                                                   time.time() - running[1])
+                            on_end(running[0], done[running[0].id])
+                        break
+                    time.sleep(BATCH_POLL_S)
+            except BaseException:
+                _kill_group(proc)
+                raise
+    finally:
+        jobs_file.unlink(missing_ok=True)
+        results.unlink(missing_ok=True)
+    left = [p.id for p in points if p.id not in done]
+    if left:
+        print(f"the batch job ended (exit {rc}) before {len(left)} of its points ended: {', '.join(left)} "
+              f"(see {out_dir / 'batch.log'}); they run as jobs of their own", file=stream, flush=True)
     return done
 
 
@@ -685,12 +704,12 @@ def run_campaign(campaign: Campaign, out_dir, np_: int, stream=sys.stdout, batch
             if len(chunk) > 1:
                 print(f"{len(chunk)} points in one job on {chunk[0][2]} rank(s): "
                       f"{', '.join(p.id for _, p, _ in chunk)} ...", file=stream, flush=True)
-                ended = run_batch(campaign, [p for _, p, _ in chunk], out_dir, chunk[0][2], resume, finish)
+                ended = run_batch(campaign, [p for _, p, _ in chunk], out_dir, chunk[0][2], resume, finish, stream)
             for k, p, ranks in chunk:
                 if p.id in ended:
                     continue
                 print(f"[{k + 1}/{n}] {p.id}: running on {ranks} rank(s) ...", file=stream, flush=True)
-                finish(p, run_point(campaign, p, out_dir, ranks, resume))
+                finish(p, run_point(campaign, p, out_dir, ranks, resume, append_log=len(chunk) > 1))
     except KeyboardInterrupt:
         for k in running:
             if records[k]["state"] == PENDING:
