@@ -75,6 +75,7 @@ import numpy as np
 from .effects import Effect
 from .kernels import WALL
 from .kernels.mph import pressure_density, rate_rows
+from .kernels.mph_wall import add_own_columns, fluid_list, wall_axes, wall_terms
 from .lattice_sums import lattice_offsets
 
 RADIUS = 1.75        # h_p / l0: the MPH pressure kernel's radius (the authors' samples use 1.75)
@@ -108,6 +109,21 @@ class MphPressure:
         self._fluid_rows = None  # local indices of the owned fluid particles (C's velocity columns, in order)
         self._rows = None        # local indices of the owned pressure particles (C's rows, in order)
 
+    def pressure_rows(self, st):
+        """Local indices of the owned particles that carry a pressure: fluid and wall."""
+        return np.nonzero(st.fluid_owned | (st.kind[:st.n_own] == WALL))[0]
+
+    def density(self, st, rows):
+        """n_i of ``kernels.mph`` eq. (1) on ``rows``: every neighbour by the particle kernel."""
+        dens = np.zeros(st.n_own)
+        pressure_density(st.pos, st.ptr, st.idx, self.h, dens)
+        return dens[rows]
+
+    def rate_rows(self, st, rows, col_base, extra_col, extra_val, scale, int_type):
+        """CSR rows of scale B with their extra columns, and (B u) on ``rows`` (``kernels.mph.rate_rows``)."""
+        return rate_rows(st.pos, st.vel, st.ptr, st.idx, self.h, self.norm, scale, rows, col_base, extra_col,
+                         extra_val, int_type)
+
     def elastic(self, psi):
         """Where the elastic term kappa psi acts (bool per row): eq. (1)'s psi > 0."""
         return psi > 0.0
@@ -124,8 +140,7 @@ class MphPressure:
         sim = self.sim
         n, d, dt, rho = st.n_own, st.dim, st.dt, sim.ctx.rho
         with sim.stage("ppe_assembly"):
-            kind = st.kind[:n]
-            rows = np.nonzero(st.fluid_owned | (kind == WALL))[0]
+            rows = self.pressure_rows(st)
             fluid = st.fluid_rows
             n_cols = d * len(fluid) + len(rows)
             start = sim.reducer.offset(n_cols)
@@ -134,14 +149,12 @@ class MphPressure:
             col_base = np.ascontiguousarray(st.halo_values(base).astype(np.int64))
             extra_col = start + d * len(fluid) + np.arange(len(rows), dtype=np.int64)
 
-            dens = np.zeros(n)
-            pressure_density(st.pos, st.ptr, st.idx, self.h, dens)
-            psi = (dens[rows] - self.n0) / self.norm
+            psi = (self.density(st, rows) - self.n0) / self.norm
             compressed = self.elastic(psi)
             big_lambda = self.lam + self.kappa * dt * compressed
             scale = math.sqrt(dt / rho)
-            indptr, cols, vals, rate = rate_rows(st.pos, st.vel, st.ptr, st.idx, self.h, self.norm, scale, rows,
-                                                 col_base, extra_col, 1.0 / np.sqrt(big_lambda), PETSc.IntType)
+            indptr, cols, vals, rate = self.rate_rows(st, rows, col_base, extra_col, 1.0 / np.sqrt(big_lambda),
+                                                      scale, PETSc.IntType)
             rhs = (self.kappa * np.where(compressed, psi, 0.0) + self.lam * rate) / big_lambda
             self._drop()
             C = PETSc.Mat().createAIJ(size=((len(rows), None), (n_cols, None)), csr=(indptr, cols, vals),
@@ -174,3 +187,63 @@ class MphPressure:
         y.destroy()
         st.vel[fluid] += du
         st.pos[fluid] += dt * du
+
+
+class SmoothWallMphPressure(MphPressure):
+    """``[pressure] wall = "smooth"``: the wall as a rigid body of mean density, not as particles that
+    carry a compression of their own.
+
+    The energy is that of (1) over the fluid particles only, E = V sum_fluid (kappa/2) (psi_i^+)^2:
+    a rigid wall stores no compression energy, so its particles carry no pressure (no rows of (3);
+    their P is 0). The wall still pushes: it enters each fluid particle's density,
+
+        n_i = sum_{fluid j} w_p(r_ij) + sum_{solid j} W_ij,
+
+    with W_ij the wall particle's share averaged over the tangential position (``kernels.mph_wall``
+    eq. (1)-(2)): one wall layer adds omega(delta), its lattice-averaged kernel sum at the distance
+    delta, wherever the fluid particle stands along it. So sliding the fluid along a flat wall does
+    not change E (the particle wall changes it periodically: 0.0020 sigma l0 per first-layer
+    particle at theta0 = 30 deg, 91 % of the wall's whole static barrier; docs/journal/attraction.md
+    section 12). B is the rate of this psi: the fluid columns of ``kernels.mph`` (2) over the fluid
+    neighbours, plus the wall's grad_i W_ij on each fluid row's own columns, so the force -V B_f^T P
+    is still -dE/dx and the bulk viscosity still only dissipates. Equal to the particle wall on
+    average: a fluid particle at the lattice distance from a flat wall lattice reads the same psi
+    as the registry-averaged particle sum. Needs the list to reach sqrt(h_p^2 + (d - 1) (2 l0)^2)
+    (2.66 l0 in 2D, 3.33 l0 in 3D: the spline's support along the wall)."""
+
+    def __init__(self, sim):
+        super().__init__(sim)
+        l0, d = sim.scene.l0, sim.scene.dim
+        self.l0 = l0
+        reach = math.sqrt(self.h ** 2 + (d - 1) * (2.0 * l0) ** 2)
+        if sim.r_list - sim.ctx.skin < reach * (1.0 - 1e-12):
+            raise ValueError(f"pressure.wall = 'smooth' needs a neighbour list of {reach / l0:.2f} l0 "
+                             f"(the list reaches {(sim.r_list - sim.ctx.skin) / l0:.2f} l0)")
+        self._wall = None       # this step's fluid-only list and the wall's gradient (density -> rate_rows)
+
+    def pressure_rows(self, st):
+        """The owned fluid particles: the rigid wall carries no pressure."""
+        return np.nonzero(st.fluid_owned)[0]
+
+    def density(self, st, rows):
+        axis, sign = wall_axes(st.kind, st.normal)
+        ptr, idx = fluid_list(st.ptr, st.idx, st.kind, rows)
+        dens = np.zeros(st.n_own)
+        pressure_density(st.pos, ptr, idx, self.h, dens)
+        wall = np.zeros(len(rows))
+        grad = np.zeros((len(rows), st.dim))
+        rate = np.zeros(len(rows))
+        wall_terms(st.pos, st.vel, st.kind, axis, sign, st.ptr, st.idx, self.h, self.l0, rows, wall, grad, rate)
+        self._wall = ptr, idx, grad, rate
+        return dens[rows] + wall
+
+    def rate_rows(self, st, rows, col_base, extra_col, extra_val, scale, int_type):
+        ptr, idx, grad, rate_w = self._wall
+        indptr, cols, vals, rate = rate_rows(st.pos, st.vel, ptr, idx, self.h, self.norm, scale, rows, col_base,
+                                             extra_col, extra_val, int_type)
+        add_own_columns(indptr, cols, vals, col_base, rows, (scale / self.norm) * grad)
+        return indptr, cols, vals, rate + rate_w / self.norm
+
+
+# ``[pressure] wall`` of model = "mph": the class chosen once (mpsmpi.pressure_model)
+WALLS = {"particles": MphPressure, "smooth": SmoothWallMphPressure}

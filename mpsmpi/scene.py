@@ -118,6 +118,8 @@ def _relaxation_time_with_its_source(values, given):
 
 
 def _mph_keys_with_their_model(values, given):
+    if values["model"] != "mph" and "wall" in given:
+        return "wall", "applies to model = 'mph' only"
     for key in ("bulk_modulus", "bulk_viscosity"):
         if values["model"] == "mph" and values[key] <= 0:
             return key, "a value > 0 is required by model = 'mph'"
@@ -136,6 +138,12 @@ PRESSURE = Table("pressure", "the pressure Poisson equation and its solver", (
                                 "refused by \"mps\")", unit="Pa", ge=0, default_doc="0 (none)"),
     number("bulk_viscosity", 0.0, "lambda of model = \"mph\" (required by it, refused by \"mps\")", unit="Pa s",
            ge=0, default_doc="0 (none)"),
+    choice("wall", ("particles", "smooth"), "particles",
+           "the wall of model = \"mph\": `\"particles\"` its particles in the pressure number density, each "
+           "with a pressure of its own; `\"smooth\"` a rigid wall of mean density: each wall particle's share "
+           "averaged along its face (flat lattice-axis faces), no wall pressure, so a fluid layer sliding along "
+           "the wall meets no lattice corrugation (mpsmpi/kernels/mph_wall.py, docs/journal/attraction.md "
+           "section 12; refused by \"mps\")"),
     choice("source", tuple(SOURCES), "pnd",
            "source of the PPE: the PND deviation (Koshizuka & Oka 1996) or the velocity divergence mixed with "
            "it (Tanaka & Masunaga 2010), relaxed per step (`relaxation`), or with `relaxation_time`: "
