@@ -203,7 +203,7 @@ class SmoothWallMphPressure(MphPressure):
     eq. (1)-(2)): one wall layer adds omega(delta), its lattice-averaged kernel sum at the distance
     delta, wherever the fluid particle stands along it. So sliding the fluid along a flat wall does
     not change E (the particle wall changes it periodically: 0.0020 sigma l0 per first-layer
-    particle at theta0 = 30 deg, 91 % of the wall's whole static barrier; docs/journal/attraction.md
+    particle at theta0 = 30 deg, 92 % of the wall's whole static barrier; docs/journal/attraction.md
     section 12). B is the rate of this psi: the fluid columns of ``kernels.mph`` (2) over the fluid
     neighbours, plus the wall's grad_i W_ij on each fluid row's own columns, so the force -V B_f^T P
     is still -dE/dx and the bulk viscosity still only dissipates. Equal to the particle wall on

@@ -99,3 +99,13 @@ def compare_rank_counts(scene, steps, prepare=None):
         print(f"{scene.name}: {steps} steps, 1 vs {comm.size} ranks: max |dx|/l0 = {dx:.2e}, max |dP|/Pmax = {dp:.2e}")
     assert dx < 1e-6 and dp < 1e-5
     return par, ser
+
+
+def kept_system(sim):
+    """The last pressure system of ``sim`` (``sim.ppe.keep_system = True`` before the step) as a dense matrix."""
+    indptr, cols, vals = sim.ppe.last_system[:3]
+    n = len(indptr) - 1
+    A = np.zeros((n, n))
+    for i in range(n):
+        A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]
+    return A

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
+from helpers import kept_system
 from mpsmpi.kernels import DUMMY, FLUID, WALL
 from mpsmpi.kernels.mph_wall import layer_weight, wall_axes, wall_terms
 from mpsmpi.kernels.neighbours import build_neighbour_list
@@ -151,11 +152,7 @@ def test_the_smooth_wall_carries_no_pressure_and_the_system_stays_spd():
     # the fluid's pair forces cancel: its momentum gains the floor's push on top of gravity's pull
     fl = p.kind == FLUID
     assert p.vel[fl, -1].sum() > -9.81 * sim.t * fl.sum()          # sim.t: the one step's dt
-    indptr, cols, vals = sim.ppe.last_system[:3]
-    n = len(indptr) - 1
-    A = np.zeros((n, n))
-    for i in range(n):
-        A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]
+    A = kept_system(sim)
     assert np.abs(A - A.T).max() <= 1e-12 * np.abs(A).max()
     assert np.linalg.eigvalsh(0.5 * (A + A.T)).min() > 0.0
     sim.ppe.destroy()
@@ -165,3 +162,16 @@ def test_the_smooth_wall_needs_a_list_that_reaches_along_the_wall():
     """3D without the attraction's long list: 3.33 l0 needed, the list reaches re_lap = 3.1 l0."""
     with pytest.raises(ValueError, match="needs a neighbour list"):
         Simulation(floor_scene(3), MPI.COMM_SELF)
+
+
+@pytest.mark.mpi(min_size=2)
+def test_the_smooth_wall_agrees_between_1_and_2_ranks():
+    """The wall's share reads the halo's kinds and normals: a block pressed onto the floor, 8 steps."""
+    from helpers import compare_rank_counts
+
+    def prepare(sim, layout):
+        fl = sim.parts.kind == FLUID
+        sim.parts.pos[fl] *= 0.99
+        sim.parts.vel[fl, 0] = 0.01 * np.sin(sim.parts.gid[fl] * 0.7)
+
+    compare_rank_counts(floor_scene(), 8, prepare)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from helpers import compare_rank_counts
+from helpers import compare_rank_counts, kept_system
 from mpsmpi.kernels import FLUID
 from mpsmpi.pressure_mph import RADIUS, pressure_norms
 from mpsmpi.scene import parse_scene
@@ -79,11 +79,7 @@ def test_the_system_is_symmetric_positive_definite_and_conserves_momentum():
     sim.ppe.keep_system = True
     m0 = sim.parts.vel[sim.parts.kind == FLUID].sum(axis=0)
     sim.step()
-    indptr, cols, vals = sim.ppe.last_system[:3]
-    n = len(indptr) - 1
-    A = np.zeros((n, n))
-    for i in range(n):
-        A[i, cols[indptr[i]:indptr[i + 1]]] = vals[indptr[i]:indptr[i + 1]]
+    A = kept_system(sim)
     assert np.abs(A - A.T).max() <= 1e-12 * np.abs(A).max()
     assert np.linalg.eigvalsh(0.5 * (A + A.T)).min() > 0.0
     # no walls, no other effect: the pressure's pair forces cancel, the momentum stays
