@@ -158,7 +158,9 @@ def test_a_growing_oscillation_is_no_lamb_period_whatever_its_period():
 
 def test_the_attraction_wetting_records_and_only_they_run_on_a_slip_wall():
     # the wall's no-slip term pins a moving contact line (journal/attraction.md 11.3): the attraction's
-    # wetting records judge the equilibrium angle on a slip wall; its other records and the CSF ones keep no-slip
+    # wetting records judge the equilibrium angle on a slip wall; its other records and the CSF ones keep no-slip.
+    # The same records, and only they, take the MPH pressure's smooth wall (the particle wall's compression
+    # corrugates along the wall lattice and held their lines statically, journal/attraction.md 12)
     from mpsmpi.harness import validate
 
     every = [c for group in validate.CASES.values() for c in group]
@@ -166,5 +168,6 @@ def test_the_attraction_wetting_records_and_only_they_run_on_a_slip_wall():
     assert len(wetting) == 7
     for c in every:
         if c.group in ("wetting_spread", "sessile_drop_3d") or "model=attraction" in c.name:
-            wall = load_scene(c.scene, c.overrides).viscosity.wall
-            assert wall == ("slip" if c in wetting else "no_slip"), c.name
+            sc = load_scene(c.scene, c.overrides)
+            assert sc.viscosity.wall == ("slip" if c in wetting else "no_slip"), c.name
+            assert sc.pressure.wall == ("smooth" if c in wetting else "particles"), c.name

@@ -49,8 +49,13 @@ ATTRACTION_MPH = {"surface_tension.model": "attraction", "surface_tension.gradie
 # the wetting records (2D wetting_spread, 3D sessile_drop_3d) on a slip wall: the records judge the equilibrium
 # angle, which the wall's tangential stress does not set, while the no-slip viscous term pins a moving contact
 # line (Huh & Scriven 1971; effects/viscosity.py) and held the attraction's advancing lines short of it
-# (2D 30 deg at 20 ms: 48.6 deg no-slip, 33.3 slip; 3D 60 deg 65.58 against 60.61; journal/attraction.md 11.3)
-ATTRACTION_WETTING = {**ATTRACTION_MPH, "viscosity.wall": "slip"}
+# (2D 30 deg at 20 ms: 48.6 deg no-slip, 33.3 slip; 3D 60 deg 65.58 against 60.61; journal/attraction.md 11.3);
+# and on the MPH pressure's smooth wall (pressure.wall = "smooth": the wall in the fluid's compression by its mean
+# density along the face, no wall pressure): the particle wall's compression corrugates along the wall lattice, a
+# static barrier (91-98 % of the fluid-wall one) that held the slip 30 deg line at 35.08 deg; with the smooth wall
+# 2D 30 / 60 / 90 / 120 / 150 read 33.69 / 60.38 / 88.30 / 119.38 / 150.02, 3D 60 58.51, 3D 120 110.5 (held
+# otherwise: its flat wall reads 119.5); journal/attraction.md 12
+ATTRACTION_WETTING = {**ATTRACTION_MPH, "viscosity.wall": "slip", "pressure.wall": "smooth"}
 
 
 @dataclass(frozen=True)
