@@ -124,16 +124,20 @@ def wall_terms(pos, vel, kind, axis, sign, ptr, idx, h, l0, rows, dens, grad, ra
     (eq. (1); axis -1: w_p(r_ij)), grad[k] = sum_j grad_i W_ij (1/m) and rate[k] = sum_j
     grad_i W_ij . (u_i - u_j) (1/s), the wall's part of d n_i/dt."""
     d = pos.shape[1]
+    g = np.zeros(3)          # scratch, allocated once (an allocation per pair costs more than the pair)
+    gj = np.zeros(3)
+    bs = np.zeros(3)
+    dbs = np.zeros(3)
     for k in range(len(rows)):
         i = rows[k]
         s_n = 0.0
-        g = np.zeros(3)
+        g[:] = 0.0
         r_s = 0.0
         for q in range(ptr[i], ptr[i + 1]):
             j = idx[q]
             if kind[j] == FLUID:
                 continue
-            gj = np.zeros(3)
+            gj[:] = 0.0
             a = axis[j]
             if a < 0:
                 r2 = 0.0
@@ -152,8 +156,6 @@ def wall_terms(pos, vel, kind, axis, sign, ptr, idx, h, l0, rows, dens, grad, ra
                 if om == 0.0:
                     continue
                 phi = 1.0
-                bs = np.zeros(3)
-                dbs = np.zeros(3)
                 for b in range(d):
                     if b == a:
                         continue
