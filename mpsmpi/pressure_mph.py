@@ -64,6 +64,11 @@ product in PETSc: with C = [sqrt(dt/rho) B_f | diag(Lambda^-1/2)], A = C C^T
 The correction u^{n+1} - u* = -sqrt(dt/rho) (C^T P)_f uses the same C, so
 force and divergence are adjoint to round-off.
 
+The wall (``[pressure] wall``): ``"particles"`` (:class:`MphPressure`) as
+above, wall particles in n_i and rows of (3) with a pressure of their own;
+``"smooth"`` (:class:`SmoothWallMphPressure`) the wall in the fluid's n_i by
+its mean density along the face and no wall rows (``kernels.mph_wall``).
+
 Units: kappa Pa, lambda Pa s, rho kg/m^3, dt s, B 1/m, P Pa.
 """
 from __future__ import annotations
