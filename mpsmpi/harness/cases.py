@@ -51,10 +51,11 @@ ATTRACTION_MPH = {"surface_tension.model": "attraction", "surface_tension.gradie
 # line (Huh & Scriven 1971; effects/viscosity.py) and held the attraction's advancing lines short of it
 # (2D 30 deg at 20 ms: 48.6 deg no-slip, 33.3 slip; 3D 60 deg 65.58 against 60.61; journal/attraction.md 11.3);
 # and on the MPH pressure's smooth wall (pressure.wall = "smooth": the wall in the fluid's compression by its mean
-# density along the face, no wall pressure): the particle wall's compression corrugates along the wall lattice, a
-# static barrier (91-98 % of the fluid-wall one) that held the slip 30 deg line at 35.08 deg; with the smooth wall
-# 2D 30 / 60 / 90 / 120 / 150 read 33.69 / 60.38 / 88.30 / 119.38 / 150.02, 3D 60 58.51, 3D 120 110.5 (held
-# otherwise: its flat wall reads 119.5); journal/attraction.md 12
+# density along the face, no wall pressure): the particle wall's compression corrugates along the wall lattice
+# (91-98 % of the fluid-wall sliding barrier); with the smooth wall 2D 30 / 60 / 90 / 120 / 150 read 33.69 / 60.38 /
+# 88.30 / 119.38 / 150.02 (particle wall 35.08 / 60.06 / 92.62 / 121.18 / 152.25), 3D 60 58.51, 3D 120 110.55. Not a
+# freed line: the 30 deg line stops at the particle wall's wetted length (74.2 l0, 120 ms), its cap sits lower;
+# the 3D 120 deg line stops where it did (journal/attraction.md 12)
 ATTRACTION_WETTING = {**ATTRACTION_MPH, "viscosity.wall": "slip", "pressure.wall": "smooth"}
 
 
