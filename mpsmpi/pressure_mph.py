@@ -64,6 +64,11 @@ product in PETSc: with C = [sqrt(dt/rho) B_f | diag(Lambda^-1/2)], A = C C^T
 The correction u^{n+1} - u* = -sqrt(dt/rho) (C^T P)_f uses the same C, so
 force and divergence are adjoint to round-off.
 
+The wall (``[pressure] wall``): ``"particles"`` (:class:`MphPressure`) as
+above, wall particles in n_i and rows of (3) with a pressure of their own;
+``"smooth"`` (:class:`SmoothWallMphPressure`) the wall in the fluid's n_i by
+its mean density along the face and no wall rows (``kernels.mph_wall``).
+
 Units: kappa Pa, lambda Pa s, rho kg/m^3, dt s, B 1/m, P Pa.
 """
 from __future__ import annotations
@@ -75,6 +80,7 @@ import numpy as np
 from .effects import Effect
 from .kernels import WALL
 from .kernels.mph import density_rows, rate_rows
+from .kernels.mph_wall import add_own_columns, fluid_list, wall_axes, wall_terms
 from .lattice_sums import lattice_offsets
 
 RADIUS = 1.75        # h_p / l0: the MPH pressure kernel's radius (the authors' samples use 1.75)
@@ -113,6 +119,27 @@ class MphPressure:
         self._fluid_rows = None  # local indices of the owned fluid particles (C's velocity columns, in order)
         self._rows = None        # local indices of the owned pressure particles (C's rows, in order)
 
+    def pressure_rows(self, st):
+        """Local indices of the owned particles that carry a pressure: fluid and wall."""
+        return np.nonzero(st.fluid_owned | (st.kind[:st.n_own] == WALL))[0]
+
+    def lists(self, st):
+        """(ptr, idx) the system is formed from: the short list where it holds every pair within h_p."""
+        return (st.ptr_pnd, st.idx_pnd) if self.short_list else (st.ptr, st.idx)
+
+    def density(self, st, rows, col_base, extra_col):
+        """(n_i of ``kernels.mph`` eq. (1) on ``rows``: every neighbour by the particle kernel, and each
+        row's entry count in B) in one pass (``kernels.mph.density_rows``)."""
+        ptr, idx = self.lists(st)
+        dens, counts, _ = density_rows(st.pos, ptr, idx, self.h, rows, col_base, extra_col)
+        return dens, counts
+
+    def rate_rows(self, st, rows, col_base, extra_col, extra_val, scale, counts, int_type):
+        """CSR rows of scale B with their extra columns, and (B u) on ``rows`` (``kernels.mph.rate_rows``)."""
+        ptr, idx = self.lists(st)
+        return rate_rows(st.pos, st.vel, ptr, idx, self.h, self.norm, scale, rows, col_base, extra_col,
+                         extra_val, counts, int_type)
+
     def elastic(self, psi):
         """Where the elastic term kappa psi acts (bool per row): eq. (1)'s psi > 0."""
         return psi > 0.0
@@ -129,8 +156,7 @@ class MphPressure:
         sim = self.sim
         n, d, dt, rho = st.n_own, st.dim, st.dt, sim.ctx.rho
         with sim.stage("ppe_assembly"):
-            kind = st.kind[:n]
-            rows = np.nonzero(st.fluid_owned | (kind == WALL))[0]
+            rows = self.pressure_rows(st)
             fluid = st.fluid_rows
             n_cols = d * len(fluid) + len(rows)
             start = sim.reducer.offset(n_cols)
@@ -139,14 +165,13 @@ class MphPressure:
             col_base = np.ascontiguousarray(st.halo_values(base).astype(np.int64))
             extra_col = start + d * len(fluid) + np.arange(len(rows), dtype=np.int64)
 
-            ptr, idx = (st.ptr_pnd, st.idx_pnd) if self.short_list else (st.ptr, st.idx)
-            dens, counts, _ = density_rows(st.pos, ptr, idx, self.h, rows, col_base, extra_col)
+            dens, counts = self.density(st, rows, col_base, extra_col)
             psi = (dens - self.n0) / self.norm
             compressed = self.elastic(psi)
             big_lambda = self.lam + self.kappa * dt * compressed
             scale = math.sqrt(dt / rho)
-            indptr, cols, vals, rate = rate_rows(st.pos, st.vel, ptr, idx, self.h, self.norm, scale, rows, col_base,
-                                                 extra_col, 1.0 / np.sqrt(big_lambda), counts, PETSc.IntType)
+            indptr, cols, vals, rate = self.rate_rows(st, rows, col_base, extra_col, 1.0 / np.sqrt(big_lambda),
+                                                      scale, counts, PETSc.IntType)
             rhs = (self.kappa * np.where(compressed, psi, 0.0) + self.lam * rate) / big_lambda
             self._drop()
             C = PETSc.Mat().createAIJ(size=((len(rows), None), (n_cols, None)), csr=(indptr, cols, vals),
@@ -179,3 +204,63 @@ class MphPressure:
         y.destroy()
         st.vel[fluid] += du
         st.pos[fluid] += dt * du
+
+
+class SmoothWallMphPressure(MphPressure):
+    """``[pressure] wall = "smooth"``: the wall as a rigid body of mean density, not as particles that
+    carry a compression of their own.
+
+    The energy is that of (1) over the fluid particles only, E = V sum_fluid (kappa/2) (psi_i^+)^2:
+    a rigid wall stores no compression energy, so its particles carry no pressure (no rows of (3);
+    their P is 0). The wall still pushes: it enters each fluid particle's density,
+
+        n_i = sum_{fluid j} w_p(r_ij) + sum_{solid j} W_ij,
+
+    with W_ij the wall particle's share averaged over the tangential position (``kernels.mph_wall``
+    eq. (1)-(2)): one wall layer adds omega(delta), its lattice-averaged kernel sum at the distance
+    delta, wherever the fluid particle stands along it. So sliding the fluid along a flat wall does
+    not change E (the particle wall changes it periodically: 0.0020 sigma l0 per first-layer
+    particle at theta0 = 30 deg, 92 % of the wall's whole static barrier; docs/journal/attraction.md
+    section 13). B is the rate of this psi: the fluid columns of ``kernels.mph`` (2) over the fluid
+    neighbours, plus the wall's grad_i W_ij on each fluid row's own columns, so the force -V B_f^T P
+    is still -dE/dx and the bulk viscosity still only dissipates. Equal to the particle wall on
+    average: a fluid particle at the lattice distance from a flat wall lattice reads the same psi
+    as the registry-averaged particle sum. Needs the list to reach sqrt(h_p^2 + (d - 1) (2 l0)^2)
+    (2.66 l0 in 2D, 3.33 l0 in 3D: the spline's support along the wall)."""
+
+    def __init__(self, sim):
+        super().__init__(sim)
+        l0, d = sim.scene.l0, sim.scene.dim
+        self.l0 = l0
+        reach = math.sqrt(self.h ** 2 + (d - 1) * (2.0 * l0) ** 2)
+        if sim.r_list - sim.ctx.skin < reach * (1.0 - 1e-12):
+            raise ValueError(f"pressure.wall = 'smooth' needs a neighbour list of {reach / l0:.2f} l0 "
+                             f"(the list reaches {(sim.r_list - sim.ctx.skin) / l0:.2f} l0)")
+        self._wall = None       # this step's fluid-only list and the wall's gradient (density -> rate_rows)
+
+    def pressure_rows(self, st):
+        """The owned fluid particles: the rigid wall carries no pressure."""
+        return np.nonzero(st.fluid_owned)[0]
+
+    def density(self, st, rows, col_base, extra_col):
+        axis, sign = wall_axes(st.kind, st.normal)
+        ptr, idx = fluid_list(*self.lists(st), st.kind, rows)
+        dens, counts, _ = density_rows(st.pos, ptr, idx, self.h, rows, col_base, extra_col)
+        wall = np.zeros(len(rows))
+        grad = np.zeros((len(rows), st.dim))
+        rate = np.zeros(len(rows))
+        # the wall's spline reaches past h_p along the face: the whole list
+        wall_terms(st.pos, st.vel, st.kind, axis, sign, st.ptr, st.idx, self.h, self.l0, rows, wall, grad, rate)
+        self._wall = ptr, idx, grad, rate
+        return dens + wall, counts
+
+    def rate_rows(self, st, rows, col_base, extra_col, extra_val, scale, counts, int_type):
+        ptr, idx, grad, rate_w = self._wall
+        indptr, cols, vals, rate = rate_rows(st.pos, st.vel, ptr, idx, self.h, self.norm, scale, rows, col_base,
+                                             extra_col, extra_val, counts, int_type)
+        add_own_columns(indptr, cols, vals, col_base, rows, (scale / self.norm) * grad)
+        return indptr, cols, vals, rate + rate_w / self.norm
+
+
+# ``[pressure] wall`` of model = "mph": the class chosen once (mpsmpi.pressure_model)
+WALLS = {"particles": MphPressure, "smooth": SmoothWallMphPressure}
