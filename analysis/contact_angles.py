@@ -65,8 +65,9 @@ VARIABLES = {
                                    "long_name": "range of the drop body's centroid height over the last fifth of the run"},
     "wetted_length": {"units": "m", "long_name": "the drop body's first layer on the wall (centres within 1.5 l0 of "
                                                  "it), end to end, plus l0 (each particle an l0 cell)"},
-    "wetted_length_cap": {"units": "m", "long_name": "wetted length of the equilibrium 2D Young-Laplace drop of the "
-                                                     "body's area at theta0 and the scene's Bond number"},
+    "wetted_length_cap": {"units": "m", "long_name": "width of the equilibrium 2D Young-Laplace drop of the body's "
+                                                     "area at theta0 and the scene's Bond number, at the height of "
+                                                     "the first layer's centres"},
 }
 LATE_FRACTION = 0.2   # the frames with t >= (1 - LATE_FRACTION) t_last give the angle_late_* values
 
@@ -142,9 +143,13 @@ def measure_contact_angle(scene, path) -> dict:
     theta0 = scene.wetting.contact_angle
     apex = young_laplace_apex_angle_2d(len(pos) * l0 ** 2, float(pos[:, 1].max()) - wall_y + 0.5 * l0,
                                        scene.surface_tension.sigma, scene.material.density, g)
-    foot = pos[pos[:, 1] < wall_y + 1.5 * l0, 0]
-    cap_x, _ = young_laplace_profile_2d(theta0, len(pos) * l0 ** 2, scene.surface_tension.sigma,
-                                        scene.material.density, g)
+    # the foot is read on the first layer, whose centres stand about l0/2 above the wall: the cap is read at
+    # that height too (at 150 deg the cap is 1.7 l0 wider there than on the wall, at 30 deg 1.7 l0 narrower)
+    first = pos[:, 1] < wall_y + 1.5 * l0
+    foot = pos[first, 0]
+    cap_x, cap_y = young_laplace_profile_2d(theta0, len(pos) * l0 ** 2, scene.surface_tension.sigma,
+                                            scene.material.density, g)
+    cap_width = _width_at(cap_x, cap_y, float(pos[first, 1].mean()) - wall_y if first.any() else 0.0)
     return {"angle": yl["angle_deg"], "theta0": theta0, "angle_error": yl["angle_deg"] - theta0, "angle_apex": apex,
             "angle_late_mean": float(np.mean(late_angles)), "angle_late_min": float(np.min(late_angles)),
             "angle_late_max": float(np.max(late_angles)),
@@ -154,7 +159,20 @@ def measure_contact_angle(scene, path) -> dict:
             "rms_residual": yl["rms_residual"], "n_surface": int(surf.sum()), "n_left_out": len(pos_all) - len(pos),
             "t_frame": float(times[-1]),
             "wetted_length": float(np.ptp(foot)) + l0 if len(foot) else 0.0,
-            "wetted_length_cap": float(cap_x[-1] - cap_x[0])}
+            "wetted_length_cap": cap_width}
+
+
+def _width_at(x, y, h):
+    """Width of a symmetric drop profile (x, y from one contact point over the apex to the other, y = 0 on the
+    wall) at the height ``h``: twice |x| where the profile, followed from its contact point, first reaches h
+    (the outermost crossing: an obtuse drop overhangs its foot)."""
+    half = len(x) // 2
+    xs, ys = x[:half], y[:half]
+    k = int(np.argmax(ys >= h)) if (ys >= h).any() else len(ys) - 1
+    if k == 0:
+        return float(2.0 * abs(xs[0]))
+    f = (h - ys[k - 1]) / (ys[k] - ys[k - 1])
+    return float(2.0 * abs(xs[k - 1] + f * (xs[k] - xs[k - 1])))
 
 
 def contact_angles(study, quick: bool = False, results=RESULTS_DIR):

@@ -179,3 +179,21 @@ def test_the_receding_drop_record_needs_its_angle_and_a_clean_wall(monkeypatch, 
         left_rec = [r for r in recs if r["quantity"].startswith("particles left on the wall")]
         assert left_rec[0]["measured"] == left and left_rec[0]["passed"] is passed
         assert all(r["passed"] for r in recs if r["target"] is not None and r is not left_rec[0])
+
+
+def test_the_cap_width_is_read_at_the_first_layers_height():
+    """The foot record compares the first layer (centres ~l0/2 above the wall) with the cap at that height:
+    an obtuse cap overhangs its foot (wider there), an acute one narrows (by about 2 h / tan(theta))."""
+    import math
+
+    from analysis.contact_angle import young_laplace_profile_2d
+    from analysis.contact_angles import _width_at
+
+    area, h = 0.5 * math.pi * 1e-6, 2.5e-5
+    for theta in (30.0, 90.0, 150.0):
+        x, y = young_laplace_profile_2d(theta, area, 0.0728, 1000.0, 9.81)
+        foot = x[-1] - x[0]
+        assert _width_at(x, y, 0.0) == pytest.approx(foot)
+        expected = foot - 2.0 * h / math.tan(math.radians(theta))
+        assert _width_at(x, y, h) == pytest.approx(expected, abs=0.3 * h)   # the profile curves over h
+        assert (_width_at(x, y, h) - foot) * (90.0 - theta) <= 0.0

@@ -216,7 +216,8 @@ def wetting_spread(case, sc, out):
 def _wetting_shape_records(case, sc, m, info):
     """Issue 26's records of a settled CSF drop beside its angle: the late mean's angle (3 deg), the wetted
     length against the equilibrium cap of the drop's area (1 l0; ``analysis.contact_angles``: the first layer
-    end to end + l0, the 2D Young-Laplace drop at theta0 and the scene's Bond number) and the angle's swing
+    end to end + l0 against the width, at that layer's height, of the 2D Young-Laplace drop at theta0 and the
+    scene's Bond number) and the angle's swing
     over the last fifth of the run (3 deg)."""
     theta0, l0 = sc.wetting.contact_angle, sc.l0
     return [record(case, "equilibrium contact angle (deg), Young-Laplace fit, late mean", theta0,
