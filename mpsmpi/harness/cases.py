@@ -53,9 +53,11 @@ ATTRACTION_MPH = {"surface_tension.model": "attraction", "surface_tension.gradie
 # and on the MPH pressure's smooth wall (pressure.wall = "smooth": the wall in the fluid's compression by its mean
 # density along the face, no wall pressure): the particle wall's compression corrugates along the wall lattice
 # (91-98 % of the fluid-wall sliding barrier); with the smooth wall 2D 30 / 60 / 90 / 120 / 150 read 33.69 / 60.38 /
-# 88.30 / 119.38 / 150.02 (particle wall 35.08 / 60.06 / 92.62 / 121.18 / 152.25), 3D 60 58.51, 3D 120 110.55. Not a
-# freed line: the 30 deg line stops at the particle wall's wetted length (74.2 l0, 120 ms), its cap sits lower;
-# the 3D 120 deg line stops where it did (journal/attraction.md 13)
+# 88.30 / 119.38 / 150.02 (particle wall 35.08 / 60.06 / 92.62 / 121.18 / 152.25), 3D 60 58.51, 3D 120 110.55;
+# after a round-off change of the force (s24-abench) 35.08 / 60.38 / 88.22 / 119.38 / 151.97: the 30 and 150 deg
+# records are known to about 2 deg (journal/attraction.md 13.7). Not a freed line: the 30 deg line stops at the
+# particle wall's wetted length (74.2 l0, 120 ms), its cap sits lower; the 3D 120 deg line stops where it did
+# (journal/attraction.md 13)
 ATTRACTION_WETTING = {**ATTRACTION_MPH, "viscosity.wall": "slip", "pressure.wall": "smooth"}
 
 
