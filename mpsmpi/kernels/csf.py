@@ -627,29 +627,57 @@ def surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, out):
     ~1.2 particles per l0 of perimeter, varying with the surface orientation.)
     """
     d = pos.shape[1]
+    norm = _gaussian_norm(l0, s, d)
+    if d == 2:
+        _surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, norm, out, 2)
+    elif d == 3:
+        _surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, norm, out, 3)
+    else:
+        _surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, norm, out, d)
+
+
+@nb.njit(cache=True)
+def _gaussian_norm(l0, s, d):
+    """l0^(d-1) times the normalisation of a Gaussian of width s (m) in d-1 dimensions (dimensionless;
+    the powers of the run-time d, as both delta kernels take them)."""
+    return l0 ** (d - 1) / ((2.0 * math.pi) ** (0.5 * (d - 1)) * s ** (d - 1))
+
+
+@nb.njit(cache=True, inline="always")
+def _row_delta(pos, ptr, idx, sel, i, x, y, z, n0, n1, n2, l0, c2, inv2s2, norm, d):
+    """delta_i = 1 / (l0 eta_i) of :func:`surface_delta` for the particle i at (x, y, z) with the unit
+    normal (n0, n1, n2): eta_i / (l0^(d-1) norm) = 1 + sum_{j flagged, r_ij^2 < c2} exp(-t_ij^2 inv2s2),
+    t_ij the distance tangential to the normal."""
+    acc = 1.0
+    for p in range(ptr[i], ptr[i + 1]):
+        j = idx[p]
+        if not sel[j]:
+            continue
+        dx, dy, dz, r2 = offset_from(pos, j, x, y, z, d)
+        dn = dx * n0
+        if d > 1:
+            dn += dy * n1
+        if d > 2:
+            dn += dz * n2
+        if r2 >= c2:
+            continue
+        t2 = r2 - dn * dn
+        acc += math.exp(-t2 * inv2s2)
+    return 1.0 / (l0 * acc * norm)
+
+
+@nb.njit(cache=True, inline="always")
+def _surface_delta(pos, ptr, idx, normal, sel, l0, s, cutoff, norm, out, d):
     c2 = cutoff * cutoff
     inv2s2 = 1.0 / (2.0 * s * s)
-    norm = l0 ** (d - 1) / ((2.0 * math.pi) ** (0.5 * (d - 1)) * s ** (d - 1))
     for i in range(len(ptr) - 1):
         if not sel[i]:
             out[i] = 0.0
             continue
-        acc = 1.0
-        for p in range(ptr[i], ptr[i + 1]):
-            j = idx[p]
-            if not sel[j]:
-                continue
-            r2 = 0.0
-            dn = 0.0
-            for a in range(d):
-                dx = pos[j, a] - pos[i, a]
-                r2 += dx * dx
-                dn += dx * normal[i, a]
-            if r2 >= c2:
-                continue
-            t2 = r2 - dn * dn
-            acc += math.exp(-t2 * inv2s2)
-        out[i] = 1.0 / (l0 * acc * norm)
+        x, y, z = coordinates(pos, i, d)
+        n1 = normal[i, 1] if d > 1 else 0.0
+        n2 = normal[i, 2] if d > 2 else 0.0
+        out[i] = _row_delta(pos, ptr, idx, sel, i, x, y, z, normal[i, 0], n1, n2, l0, c2, inv2s2, norm, d)
 
 
 @nb.njit(cache=True, inline="always")
@@ -679,36 +707,9 @@ def _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, nor
             c0, c1, c2_, c3, c4, c5 = _stencil_pair(dx, dy, dz, base, l0, r2max, c0, c1, c2_, c3, c4, c5, d)
             g0, g1, g2 = colour_pair(dx, dy, dz, base, re_st, cut2, g0, g1, g2, d)
         # the count normal n = -(N(x + l0 e_a) - N(x - l0 e_a))_a / |.| (``surface_normal``)
-        n0 = -(c0 - c1)
-        n1 = -(c2_ - c3) if d > 1 else 0.0
-        n2 = -(c4 - c5) if d > 2 else 0.0
-        q = n0 * n0
-        if d > 1:
-            q += n1 * n1
-        if d > 2:
-            q += n2 * n2
-        if q > 0.0:
-            q = 1.0 / math.sqrt(q)
-        n0 *= q
-        n1 *= q
-        n2 *= q
+        n0, n1, n2 = outward_unit(c0 - c1, c2_ - c3, c4 - c5, d)
         # the delta over the flagged neighbours in the count normal's frame (``surface_delta``)
-        acc = 1.0
-        for p in range(ptr[i], ptr[i + 1]):
-            j = idx[p]
-            if not sel[j]:
-                continue
-            dx, dy, dz, r2 = offset_from(pos, j, x, y, z, d)
-            dn = dx * n0
-            if d > 1:
-                dn += dy * n1
-            if d > 2:
-                dn += dz * n2
-            if r2 >= c2:
-                continue
-            t2 = r2 - dn * dn
-            acc += math.exp(-t2 * inv2s2)
-        delta[i] = 1.0 / (l0 * acc * norm)
+        delta[i] = _row_delta(pos, ptr, idx, sel, i, x, y, z, n0, n1, n2, l0, c2, inv2s2, norm, d)
         # the colour normal n = -g/|g| (``_colour_normal``)
         g0, g1, g2 = outward_unit(g0, g1, g2, d)
         store_row(colour, i, g0, g1, g2)
@@ -730,8 +731,7 @@ def normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, delt
     Each sum in the operations and order of those kernels: the same bits (tests/test_surface_kernels.py).
     Unselected rows get 0. (Dimension as a literal, as in kernels/operators.py.)"""
     d = pos.shape[1]
-    # the Gaussian's norm as ``surface_delta`` takes it (the run-time d's powers: the same bits)
-    norm = l0 ** (d - 1) / ((2.0 * math.pi) ** (0.5 * (d - 1)) * s ** (d - 1))
+    norm = _gaussian_norm(l0, s, d)
     if d == 2:
         _normals_and_delta(pos, kind, ptr, idx, re_st, l0, mask, sel, s, cutoff, norm, delta, colour, 2)
     elif d == 3:
