@@ -217,8 +217,7 @@ def _wetting_shape_records(case, sc, m, info):
     """Issue 26's records of a settled CSF drop beside its angle: the late mean's angle (3 deg), the wetted
     length against the equilibrium cap of the drop's area (1 l0; ``analysis.contact_angles``: the first layer
     end to end + l0 against the width, at that layer's height, of the 2D Young-Laplace drop at theta0 and the
-    scene's Bond number) and the angle's swing
-    over the last fifth of the run (3 deg)."""
+    scene's Bond number) and the angle's swing over the last fifth of the run (3 deg)."""
     theta0, l0 = sc.wetting.contact_angle, sc.l0
     return [record(case, "equilibrium contact angle (deg), Young-Laplace fit, late mean", theta0,
                    m["angle_late_mean"], m["angle_late_mean"] - theta0, CSF_ANGLE_TARGET, info),
@@ -253,9 +252,8 @@ def wetting_spread_dt_halved(case, sc, out, scene, overrides):
     from ..scene import load_scene
     from .records import failed_record
 
-    recs, m, shape_info = _wetting_angle_records(case, sc, out, CSF_ANGLE_TARGET)
-    recs += _wetting_shape_records(case, sc, m, shape_info)
-    info = run_info(out)
+    recs, m, info = _wetting_angle_records(case, sc, out, CSF_ANGLE_TARGET)
+    recs += _wetting_shape_records(case, sc, m, info)
     dt = sc.time.t_end / info["steps"]
     over2 = {**overrides, "time.dt_max": 0.5 * dt}
     out2 = out.with_name(out.stem + "_dt2.h5")
