@@ -38,6 +38,18 @@ def scene_dict(**over):
     return data
 
 
+def assert_refused(data, key, reason, path="s.toml"):
+    """``parse_scene(data, path)`` refuses the scene with one line ``path: key: ...`` containing ``reason``."""
+    import pytest
+
+    from mpsmpi.scene import SceneError, parse_scene
+
+    with pytest.raises(SceneError) as e:
+        parse_scene(data, path)
+    msg = str(e.value)
+    assert f"{path}: {key}:" in msg and reason in msg and "\n" not in msg
+
+
 def one_rank_checkpoint(scene, path, comm):
     """Rank 0 runs one step of ``scene`` alone (COMM_SELF) and checkpoints it to ``path``; every rank waits."""
     from mpi4py import MPI

@@ -8,8 +8,8 @@ import pytest
 from mpsmpi.kernels.curvature_fit import local_contact_angle
 from mpsmpi.kernels.line_particle import line_particles
 from mpsmpi.kernels.operators import number_density
-from mpsmpi.scene import SceneError, parse_scene
-from tests.helpers import brute_force_lists, scene_dict
+from mpsmpi.scene import parse_scene
+from tests.helpers import assert_refused, brute_force_lists, scene_dict
 
 WET = {"surface_tension.sigma": 0.0728, "surface_tension.smoothing_filter": "average", "wetting.contact_angle": 60.0}
 RE = 2.1        # the PND radius, l0
@@ -135,10 +135,7 @@ def test_the_key_defaults_to_the_pnd_flag_and_is_checked():
      "coupling = 'pressure'"),
 ])
 def test_bad_line_particle_values_name_the_key(over, key, reason):
-    with pytest.raises(SceneError) as e:
-        parse_scene(scene_dict(**{**WET, **over}), "s.toml")
-    msg = str(e.value)
-    assert f"s.toml: {key}:" in msg and reason in msg and "\n" not in msg
+    assert_refused(scene_dict(**{**WET, **over}), key, reason)
 
 
 def _drop(over):

@@ -6,8 +6,8 @@ import pytest
 
 from mpsmpi.kernels.line_particle import line_distance_weight
 from mpsmpi.kernels.operators import gradient_scalar_rows, repulsive_wall_gradient_rows
-from mpsmpi.scene import SceneError, parse_scene
-from tests.helpers import brute_force_lists, scene_dict
+from mpsmpi.scene import parse_scene
+from tests.helpers import assert_refused, brute_force_lists, scene_dict
 
 WET = {"surface_tension.sigma": 0.0728, "surface_tension.smoothing_filter": "average", "wetting.contact_angle": 120.0}
 BAND = 3.1      # re_st, l0
@@ -93,7 +93,4 @@ def test_the_keys_default_to_todays_and_are_checked():
      "surface_gradient = 'standard'"),
 ])
 def test_bad_values_name_the_key(over, key, reason):
-    with pytest.raises(SceneError) as e:
-        parse_scene(scene_dict(**{**WET, **over}), "s.toml")
-    msg = str(e.value)
-    assert f"s.toml: {key}:" in msg and reason in msg and "\n" not in msg
+    assert_refused(scene_dict(**{**WET, **over}), key, reason)
